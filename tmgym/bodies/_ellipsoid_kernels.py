@@ -1,0 +1,118 @@
+"""Compiled exterior field of a homogeneous triaxial ellipsoid (and its analytic continuation).
+
+With lambda the largest root of x^2/(a^2+l) + y^2/(b^2+l) + z^2/(c^2+l) = 1 and
+A, B, C = a^2+l, b^2+l, c^2+l (MacMillan 1930; Scheeres 1994):
+
+    U   = 3/2 GM R_F(A, B, C) - 1/2 GM [x^2 R_D(B,C,A) + y^2 R_D(A,C,B) + z^2 R_D(A,B,C)]
+    g_x = -GM x R_D(B, C, A)   (and cyclically),   g = grad U, U > 0.
+
+On and outside the surface lambda >= 0. For points just below the surface we keep the
+*largest* root, which then lies in (-c^2, 0): that is the analytic continuation of the exterior
+field, smooth across the surface, which trial integration steps need (the true interior field
+has a kink in its gradient at the surface).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .carlson import carlson_rd, carlson_rf
+
+
+@njit(cache=True)
+def confocal_lambda(a2: float, b2: float, c2: float, x: float, y: float, z: float) -> float:
+    """Largest root lambda > -c^2 of sum x_i^2 / (a_i^2 + lambda) = 1 (safeguarded Newton)."""
+    x2 = x * x
+    y2 = y * y
+    z2 = z * z
+    r2 = x2 + y2 + z2
+    s2 = x2 / a2 + y2 / b2 + z2 / c2
+    # Lower and upper bounds of the root: r^2 - a^2 <= lambda <= r^2 - c^2, and lambda > -c^2.
+    lo = max(r2 - a2, -c2)
+    hi = r2 - c2
+    if s2 >= 1.0:
+        lam = max(0.0, r2 - a2)  # a lower bound: Newton on the convex F climbs monotonically
+    else:
+        lam = 0.0  # an upper bound for interior points; overshoots are caught by the bracket
+    scale = a2
+    for _ in range(100):
+        ia = 1.0 / (a2 + lam)
+        ib = 1.0 / (b2 + lam)
+        ic = 1.0 / (c2 + lam)
+        f = x2 * ia + y2 * ib + z2 * ic - 1.0
+        if f > 0.0:
+            lo = max(lo, lam)
+        else:
+            hi = min(hi, lam)
+        df = -(x2 * ia * ia + y2 * ib * ib + z2 * ic * ic)
+        if df == 0.0:
+            break
+        step = f / df
+        new = lam - step
+        if not (new > lo and new < hi) and hi > lo:
+            new = 0.5 * (lo + hi) if lo > -c2 else 0.5 * (lam + max(lo, -c2))
+        if abs(new - lam) <= 1e-15 * (scale + abs(lam)):
+            lam = new
+            break
+        lam = new
+    return lam
+
+
+@njit(cache=True)
+def ellipsoid_acceleration(a: float, b: float, c: float, gm: float, x: float, y: float, z: float):
+    """Gravitational acceleration (m/s^2) of the ellipsoid at (x, y, z), exterior formula."""
+    a2 = a * a
+    b2 = b * b
+    c2 = c * c
+    lam = confocal_lambda(a2, b2, c2, x, y, z)
+    A = a2 + lam
+    B = b2 + lam
+    C = c2 + lam
+    return (
+        -gm * x * carlson_rd(B, C, A),
+        -gm * y * carlson_rd(A, C, B),
+        -gm * z * carlson_rd(A, B, C),
+    )
+
+
+@njit(cache=True)
+def ellipsoid_potential(a: float, b: float, c: float, gm: float, x: float, y: float, z: float) -> float:
+    """Gravitational potential U (m^2/s^2, positive) of the ellipsoid at (x, y, z)."""
+    a2 = a * a
+    b2 = b * b
+    c2 = c * c
+    lam = confocal_lambda(a2, b2, c2, x, y, z)
+    A = a2 + lam
+    B = b2 + lam
+    C = c2 + lam
+    quad = x * x * carlson_rd(B, C, A) + y * y * carlson_rd(A, C, B) + z * z * carlson_rd(A, B, C)
+    return gm * (1.5 * carlson_rf(A, B, C) - 0.5 * quad)
+
+
+@njit(cache=True)
+def ellipsoid_surface_function(a: float, b: float, c: float, x: float, y: float, z: float) -> float:
+    """Signed altitude-like function (m): c * (sqrt(sum x_i^2/a_i^2) - 1); > 0 outside, 0 on the surface."""
+    s = math.sqrt(x * x / (a * a) + y * y / (b * b) + z * z / (c * c))
+    return c * (s - 1.0)
+
+
+@njit(cache=True)
+def ellipsoid_surface_gradient_norm(a: float, b: float, c: float, x: float, y: float, z: float) -> float:
+    """|grad| of :func:`ellipsoid_surface_function`, to turn its value into a distance."""
+    s = math.sqrt(x * x / (a * a) + y * y / (b * b) + z * z / (c * c))
+    gx = x / (a * a)
+    gy = y / (b * b)
+    gz = z / (c * c)
+    return c * math.sqrt(gx * gx + gy * gy + gz * gz) / s
+
+
+@njit(cache=True)
+def ellipsoid_normal(a: float, b: float, c: float, x: float, y: float, z: float):
+    """Outward unit normal of the ellipsoid level surface through (x, y, z)."""
+    nx = x / (a * a)
+    ny = y / (b * b)
+    nz = z / (c * c)
+    n = math.sqrt(nx * nx + ny * ny + nz * nz)
+    return nx / n, ny / n, nz / n
