@@ -2,5 +2,7 @@
 
 from .base import Body, lat_lon_of, local_frame
 from .ellipsoid import Ellipsoid
+from .sites import SiteProperties, fibonacci_directions, fibonacci_sites, site_properties
 
-__all__ = ["Body", "Ellipsoid", "lat_lon_of", "local_frame"]
+__all__ = ["Body", "Ellipsoid", "SiteProperties", "fibonacci_directions", "fibonacci_sites", "lat_lon_of",
+           "local_frame", "site_properties"]
