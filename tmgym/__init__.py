@@ -1,3 +1,5 @@
 """tmgym: target-marker release on rotating asteroids — simulator, Gymnasium environment, agents."""
 
+from . import _numba_cache  # noqa: F401  (must run before any compiled kernel is defined)
+
 __version__ = "0.1.0"

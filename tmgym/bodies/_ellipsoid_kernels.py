@@ -18,7 +18,7 @@ import math
 
 from numba import njit
 
-from .carlson import carlson_rd, carlson_rf
+from .carlson import carlson_rd_cyclic, carlson_rf
 
 
 @njit(cache=True)
@@ -36,7 +36,7 @@ def confocal_lambda(a2: float, b2: float, c2: float, x: float, y: float, z: floa
         lam = max(0.0, r2 - a2)  # a lower bound: Newton on the convex F climbs monotonically
     else:
         lam = 0.0  # an upper bound for interior points; overshoots are caught by the bracket
-    scale = a2
+    tol = 1e-15 * a2
     for _ in range(100):
         ia = 1.0 / (a2 + lam)
         ib = 1.0 / (b2 + lam)
@@ -50,12 +50,13 @@ def confocal_lambda(a2: float, b2: float, c2: float, x: float, y: float, z: floa
         if df == 0.0:
             break
         step = f / df
-        new = lam - step
-        if not (new > lo and new < hi) and hi > lo:
-            new = 0.5 * (lo + hi) if lo > -c2 else 0.5 * (lam + max(lo, -c2))
-        if abs(new - lam) <= 1e-15 * (scale + abs(lam)):
-            lam = new
+        if abs(step) <= tol * (1.0 + abs(lam) / a2):
+            lam -= step
             break
+        new = lam - step
+        if new <= max(lo, -c2) or new >= hi:
+            # Newton left the bracket (an overshoot from an interior point): bisect instead.
+            new = 0.5 * (max(lo, -c2) + min(hi, lam))
         lam = new
     return lam
 
@@ -70,11 +71,8 @@ def ellipsoid_acceleration(a: float, b: float, c: float, gm: float, x: float, y:
     A = a2 + lam
     B = b2 + lam
     C = c2 + lam
-    return (
-        -gm * x * carlson_rd(B, C, A),
-        -gm * y * carlson_rd(A, C, B),
-        -gm * z * carlson_rd(A, B, C),
-    )
+    rd_x, rd_y, rd_z = carlson_rd_cyclic(A, B, C)
+    return -gm * x * rd_x, -gm * y * rd_y, -gm * z * rd_z
 
 
 @njit(cache=True)
@@ -87,7 +85,8 @@ def ellipsoid_potential(a: float, b: float, c: float, gm: float, x: float, y: fl
     A = a2 + lam
     B = b2 + lam
     C = c2 + lam
-    quad = x * x * carlson_rd(B, C, A) + y * y * carlson_rd(A, C, B) + z * z * carlson_rd(A, B, C)
+    rd_x, rd_y, rd_z = carlson_rd_cyclic(A, B, C)
+    quad = x * x * rd_x + y * y * rd_y + z * z * rd_z
     return gm * (1.5 * carlson_rf(A, B, C) - 0.5 * quad)
 
 

@@ -69,3 +69,50 @@ def carlson_rd(x: float, y: float, z: float) -> float:
         ee / 6.0 + dz * (-9.0 / 22.0 * ec + dz * 3.0 / 26.0 * ea)
     )
     return 3.0 * acc + fac * series / (ave * math.sqrt(ave))
+
+
+@njit(cache=True, fastmath=False)
+def carlson_rd_cyclic(x: float, y: float, z: float):
+    """(R_D(y, z, x), R_D(x, z, y), R_D(x, y, z)) in one duplication loop.
+
+    The duplication step is symmetric in its three arguments, so the three integrals that the
+    ellipsoid's gravity needs share their sequence of (x, y, z) and differ only in the sums and
+    the final series: one third of the square roots of three separate calls.
+    """
+    acc_x = 0.0
+    acc_y = 0.0
+    acc_z = 0.0
+    fac = 1.0
+    for _ in range(60):
+        sx = math.sqrt(x)
+        sy = math.sqrt(y)
+        sz = math.sqrt(z)
+        lam = sx * (sy + sz) + sy * sz
+        acc_x += fac / (sx * (x + lam))
+        acc_y += fac / (sy * (y + lam))
+        acc_z += fac / (sz * (z + lam))
+        fac *= 0.25
+        x = 0.25 * (x + lam)
+        y = 0.25 * (y + lam)
+        z = 0.25 * (z + lam)
+        mu = (x + y + z) / 3.0
+        if max(abs(mu - x), abs(mu - y), abs(mu - z)) < 0.5 * _RD_TOL * mu:
+            break
+    return (_rd_series(y, z, x, acc_x, fac), _rd_series(x, z, y, acc_y, fac), _rd_series(x, y, z, acc_z, fac))
+
+
+@njit(cache=True, inline="always")
+def _rd_series(x: float, y: float, z: float, acc: float, fac: float) -> float:
+    ave = 0.2 * (x + y + 3.0 * z)
+    dx = (ave - x) / ave
+    dy = (ave - y) / ave
+    dz = (ave - z) / ave
+    ea = dx * dy
+    eb = dz * dz
+    ec = ea - eb
+    ed = ea - 6.0 * eb
+    ee = ed + ec + ec
+    series = 1.0 + ed * (-3.0 / 14.0 + 9.0 / 88.0 * ed - 9.0 / 52.0 * dz * ee) + dz * (
+        ee / 6.0 + dz * (-9.0 / 22.0 * ec + dz * 3.0 / 26.0 * ea)
+    )
+    return 3.0 * acc + fac * series / (ave * math.sqrt(ave))

@@ -1,0 +1,418 @@
+"""The compiled trajectory engine: flight, impacts, settling, sliding, escape.
+
+One function, :func:`run_range`, simulates trajectories lo..hi-1 of a batch and writes into
+preallocated output arrays; the Python layer (:mod:`tmgym.sim.simulate`) validates input, spreads
+chunks over threads and wraps the arrays into result objects. Kernels assume valid input.
+
+Phases of one trajectory
+------------------------
+1. Flight: adaptive Dormand-Prince 5(4) in the rotating frame.
+2. Impact: the first zero of the body's surface function along the step's dense output is
+   bracketed and bisected on the interpolant, then polished by Newton iterations on *exact*
+   re-integrations from the step start, so the impact state carries the full integrator accuracy
+   (|distance to surface| < ``impact_tolerance``). The rebound is eq. (4) with the local outward
+   normal, plus an optional Coulomb friction impulse (tangential impulse <= mu x normal impulse).
+3. Settling (the paper's rule): after each rebound the expected apex h_r = v_n'^2 / (2 g_n), with
+   g_n the effective gravity along -n at the impact point. Once h_r < scale_height the marker is
+   trapped: settling time = impact time + the geometric series of the remaining hops,
+   2 v_n' / (g_n (1 - e)). With friction mu > 0 the remaining hops' impulses brake the tangential
+   speed, then the marker slides on the surface under Coulomb friction until at rest; that time
+   and distance are added.
+4. Other endings: escape (beyond ``escape_radius`` with positive two-body energy in the inertial
+   frame, so in the point-mass limit it never returns), time-out (simulated time reaches
+   ``max_time``, or the step budget ``max_steps`` is spent).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+
+from ..bodies.kernel import gravity, surface_distance, surface_function, surface_normal
+from .integrator import derivative, dopri5_step, hermite_position
+
+SETTLED = 0
+ESCAPED = 1
+TIMEOUT = 2
+STATUS_NAMES = ("settled", "escaped", "timeout")
+
+IMPACT_FIELDS = 13  # time, point(3), velocity_in(3), velocity_out(3), normal(3)
+TRAJ_FIELDS = 7  # time, state(6)
+_DENSE_SAMPLES = 4  # points per step, step end included, for crossing detection and trajectories
+
+
+class SimParams(NamedTuple):
+    """Scalar settings shared by a batch (SI units)."""
+
+    scale_height: float
+    max_time: float
+    rtol: float
+    atol: float
+    max_step: float
+    escape_radius: float
+    impact_tolerance: float
+    max_steps: int
+    max_slide_steps: int
+
+
+class Outputs(NamedTuple):
+    """Per-trajectory output arrays (N leading); filled by :func:`run_range`."""
+
+    status_code: np.ndarray  # (N,) int8
+    settling_time: np.ndarray  # (N,)
+    n_impacts: np.ndarray  # (N,) int64
+    first_impact: np.ndarray  # (N, 3)
+    first_impact_time: np.ndarray  # (N,)
+    final_position: np.ndarray  # (N, 3)
+    final_velocity: np.ndarray  # (N, 3)
+    final_tangential_speed: np.ndarray  # (N,)
+    final_time: np.ndarray  # (N,)
+    sliding_time: np.ndarray  # (N,)
+    sliding_distance: np.ndarray  # (N,)
+    n_steps: np.ndarray  # (N,) int64
+    impacts: np.ndarray  # (N, K, 13)
+    trajectory_points: np.ndarray  # (N, M, 7); M = 0 when not recorded
+    trajectory_length: np.ndarray  # (N,) int64
+
+
+@njit(cache=True, nogil=True)
+def _record_point(out, i: int, t: float, x: float, y: float, z: float, vx: float, vy: float, vz: float) -> None:
+    m = out.trajectory_length[i]
+    if m < out.trajectory_points.shape[1]:
+        row = out.trajectory_points[i, m]
+        row[0] = t
+        row[1] = x
+        row[2] = y
+        row[3] = z
+        row[4] = vx
+        row[5] = vy
+        row[6] = vz
+        out.trajectory_length[i] = m + 1
+
+
+@njit(cache=True, nogil=True)
+def _locate_impact(model, y0, f0, y1, f1, h, s_lo, s_hi, p, k, tmp, ycross, fcross):
+    """Step fraction and exact state (ycross, fcross) of the first crossing in (s_lo, s_hi].
+
+    Bisection on the dense output brackets the root; Newton on exact re-integrations from y0 then
+    polishes it. Returns the step length to the crossing.
+    """
+    speed = math.sqrt(y0[3] ** 2 + y0[4] ** 2 + y0[5] ** 2) + math.sqrt(y1[3] ** 2 + y1[4] ** 2 + y1[5] ** 2)
+    for _ in range(60):
+        if (s_hi - s_lo) * h * speed < 0.1 * p.impact_tolerance:
+            break
+        s_mid = 0.5 * (s_lo + s_hi)
+        qx, qy, qz = hermite_position(y0, f0, y1, f1, h, s_mid)
+        if surface_function(model, qx, qy, qz) > 0.0:
+            s_lo = s_mid
+        else:
+            s_hi = s_mid
+    hc = 0.5 * (s_lo + s_hi) * h
+    for _ in range(8):
+        dopri5_step(model, y0, f0, hc, k, tmp, ycross, fcross, p.rtol, p.atol)
+        d = surface_distance(model, ycross[0], ycross[1], ycross[2])
+        if abs(d) < p.impact_tolerance:
+            break
+        nx, ny, nz = surface_normal(model, ycross[0], ycross[1], ycross[2])
+        vn = nx * ycross[3] + ny * ycross[4] + nz * ycross[5]
+        if vn > -1e-12:
+            break
+        hc = min(max(hc - d / vn, 0.0), h)
+    return hc
+
+
+@njit(cache=True, nogil=True)
+def _slide(model, i, p, mu, pos, vel, t, out):
+    """Coulomb sliding on the surface until at rest; returns (time, distance, end time).
+
+    The marker stays on the surface: each explicit step moves it in the tangent plane under the
+    tangential part of gravity + centrifugal + Coriolis and kinetic friction mu N, then projects
+    it back onto the surface. It stops when slower than 1 mm/s... and static friction holds.
+    """
+    w = model.omega
+    t0 = t
+    dist = 0.0
+    for _ in range(p.max_slide_steps):
+        nx, ny, nz = surface_normal(model, pos[0], pos[1], pos[2])
+        gx, gy, gz = gravity(model, pos[0], pos[1], pos[2])
+        ax = gx + w * w * pos[0] + 2.0 * w * vel[1]
+        ay = gy + w * w * pos[1] - 2.0 * w * vel[0]
+        az = gz
+        an = ax * nx + ay * ny + az * nz
+        normal_force = max(-an, 0.0)
+        atx = ax - an * nx
+        aty = ay - an * ny
+        atz = az - an * nz
+        at = math.sqrt(atx * atx + aty * aty + atz * atz)
+        vn = vel[0] * nx + vel[1] * ny + vel[2] * nz
+        vel[0] -= vn * nx
+        vel[1] -= vn * ny
+        vel[2] -= vn * nz
+        speed = math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
+        fric = mu * normal_force
+        if speed < 1e-7:
+            if at <= fric or normal_force == 0.0:
+                break
+            speed = 0.0
+        if t - t0 > p.max_time:
+            break
+        # Step: resolve the stop with ~50 steps and move at most 1 cm per step.
+        decel = fric + at + 1e-15
+        dt = min(1.0, max(speed, 1e-4) / decel / 50.0, 0.01 / max(speed, 1e-9))
+        dt = max(dt, 1e-3)
+        if speed > 0.0:
+            fx = -fric * vel[0] / speed
+            fy = -fric * vel[1] / speed
+            fz = -fric * vel[2] / speed
+        else:
+            fx = -fric * atx / at
+            fy = -fric * aty / at
+            fz = -fric * atz / at
+        nvx = vel[0] + (atx + fx) * dt
+        nvy = vel[1] + (aty + fy) * dt
+        nvz = vel[2] + (atz + fz) * dt
+        if speed > 0.0 and nvx * vel[0] + nvy * vel[1] + nvz * vel[2] <= 0.0:
+            # friction would reverse the motion within the step: it stops here
+            tstop = speed / max(fric - (atx * vel[0] + aty * vel[1] + atz * vel[2]) / speed, 1e-15)
+            tstop = min(tstop, dt)
+            pos[0] += 0.5 * vel[0] * tstop
+            pos[1] += 0.5 * vel[1] * tstop
+            pos[2] += 0.5 * vel[2] * tstop
+            dist += 0.5 * speed * tstop
+            t += tstop
+            vel[0] = 0.0
+            vel[1] = 0.0
+            vel[2] = 0.0
+        else:
+            mx = 0.5 * (vel[0] + nvx) * dt
+            my = 0.5 * (vel[1] + nvy) * dt
+            mz = 0.5 * (vel[2] + nvz) * dt
+            pos[0] += mx
+            pos[1] += my
+            pos[2] += mz
+            dist += math.sqrt(mx * mx + my * my + mz * mz)
+            vel[0] = nvx
+            vel[1] = nvy
+            vel[2] = nvz
+            t += dt
+        d = surface_distance(model, pos[0], pos[1], pos[2])
+        mx2, my2, mz2 = surface_normal(model, pos[0], pos[1], pos[2])
+        pos[0] -= d * mx2
+        pos[1] -= d * my2
+        pos[2] -= d * mz2
+        if out.trajectory_points.shape[1] > 0:
+            _record_point(out, i, t, pos[0], pos[1], pos[2], vel[0], vel[1], vel[2])
+    return t - t0, dist, t
+
+
+@njit(cache=True, nogil=True)
+def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: Outputs) -> None:
+    y0 = np.empty(6)
+    f0 = np.empty(6)
+    y1 = np.empty(6)
+    f1 = np.empty(6)
+    yc = np.empty(6)
+    fc = np.empty(6)
+    tmp = np.empty(6)
+    k = np.empty((5, 6))
+    for j in range(3):
+        y0[j] = pos0[j]
+        y0[3 + j] = vel0[j]
+    derivative(model, y0, f0)
+    w = model.omega
+    t = 0.0
+    h = min(10.0, p.max_step)
+    n_imp = 0
+    steps = 0
+    status = TIMEOUT
+    settle_t = math.nan
+    slide_t = 0.0
+    slide_d = 0.0
+    vt_final = math.nan
+    record = out.trajectory_points.shape[1] > 0
+    kmax = out.impacts.shape[1]
+    out.first_impact[i, 0] = math.nan
+    out.first_impact[i, 1] = math.nan
+    out.first_impact[i, 2] = math.nan
+    out.first_impact_time[i] = math.nan
+    if record:
+        _record_point(out, i, 0.0, y0[0], y0[1], y0[2], y0[3], y0[4], y0[5])
+    g0 = surface_function(model, y0[0], y0[1], y0[2])
+    while True:
+        if steps >= p.max_steps or t >= p.max_time:
+            status = TIMEOUT
+            break
+        h = min(h, p.max_step, p.max_time - t)
+        err = dopri5_step(model, y0, f0, h, k, tmp, y1, f1, p.rtol, p.atol)
+        steps += 1
+        if not (err <= 1.0):
+            fac = 0.2 if not math.isfinite(err) else max(0.2, 0.9 * err ** -0.2)
+            h *= fac
+            continue
+        # Accepted. Look for the first sample of the dense output that is inside the body.
+        g1 = surface_function(model, y1[0], y1[1], y1[2])
+        s_lo = 0.0
+        s_hi = -1.0
+        travel = h * (math.sqrt(y0[3] ** 2 + y0[4] ** 2 + y0[5] ** 2) + math.sqrt(y1[3] ** 2 + y1[4] ** 2 + y1[5] ** 2))
+        if g1 <= 0.0 or min(g0, g1) < travel:
+            for m in range(1, _DENSE_SAMPLES + 1):
+                s = m / _DENSE_SAMPLES
+                if m == _DENSE_SAMPLES:
+                    gs = g1
+                else:
+                    qx, qy, qz = hermite_position(y0, f0, y1, f1, h, s)
+                    gs = surface_function(model, qx, qy, qz)
+                if gs <= 0.0:
+                    s_hi = s
+                    break
+                s_lo = s
+        if s_hi > 0.0:
+            hc = _locate_impact(model, y0, f0, y1, f1, h, s_lo, s_hi, p, k, tmp, yc, fc)
+            t_hit = t + hc
+            if record:
+                for m in range(1, _DENSE_SAMPLES):
+                    s = m / _DENSE_SAMPLES
+                    if s * h < hc:
+                        qx, qy, qz = hermite_position(y0, f0, y1, f1, h, s)
+                        _record_point(out, i, t + s * h, qx, qy, qz, math.nan, math.nan, math.nan)
+            nx, ny, nz = surface_normal(model, yc[0], yc[1], yc[2])
+            vx, vy, vz = yc[3], yc[4], yc[5]
+            vn = nx * vx + ny * vy + nz * vz
+            vtx = vx - vn * nx
+            vty = vy - vn * ny
+            vtz = vz - vn * nz
+            vt = math.sqrt(vtx * vtx + vty * vty + vtz * vtz)
+            if vn < 0.0:
+                jn = -(1.0 + e) * vn  # normal impulse per unit mass
+                if mu > 0.0 and vt > 0.0:
+                    scale = max(vt - mu * jn, 0.0) / vt
+                    vtx *= scale
+                    vty *= scale
+                    vtz *= scale
+                    vt *= scale
+                vn_out = -e * vn
+            else:  # grazing exit: keep the normal component
+                vn_out = vn
+            ox = vtx + vn_out * nx
+            oy = vty + vn_out * ny
+            oz = vtz + vn_out * nz
+            if n_imp < kmax:
+                r = out.impacts[i, n_imp]
+                r[0] = t_hit
+                r[1] = yc[0]
+                r[2] = yc[1]
+                r[3] = yc[2]
+                r[4] = vx
+                r[5] = vy
+                r[6] = vz
+                r[7] = ox
+                r[8] = oy
+                r[9] = oz
+                r[10] = nx
+                r[11] = ny
+                r[12] = nz
+            if n_imp == 0:
+                out.first_impact[i, 0] = yc[0]
+                out.first_impact[i, 1] = yc[1]
+                out.first_impact[i, 2] = yc[2]
+                out.first_impact_time[i] = t_hit
+            n_imp += 1
+            # Effective gravity along -n at the impact point, and the expected rebound apex.
+            gx, gy, gz = gravity(model, yc[0], yc[1], yc[2])
+            gn = -((gx + w * w * yc[0]) * nx + (gy + w * w * yc[1]) * ny + gz * nz)
+            # Put the marker back on the outside of the surface by at most the impact tolerance.
+            d = surface_distance(model, yc[0], yc[1], yc[2])
+            push = max(-d, 0.0) + 1e-9
+            y0[0] = yc[0] + push * nx
+            y0[1] = yc[1] + push * ny
+            y0[2] = yc[2] + push * nz
+            y0[3] = ox
+            y0[4] = oy
+            y0[5] = oz
+            t = t_hit
+            if record:
+                _record_point(out, i, t, y0[0], y0[1], y0[2], ox, oy, oz)
+            if gn > 0.0 and vn_out * vn_out / (2.0 * gn) < p.scale_height:
+                status = SETTLED
+                tail = 2.0 * vn_out / (gn * (1.0 - e)) if e < 1.0 else 0.0
+                settle_t = t + tail
+                if mu > 0.0:
+                    # The tail's normal impulses (1+e) v_n' / (1-e) brake the tangential speed.
+                    if vt > 0.0:
+                        scale = max(vt - mu * (1.0 + e) * vn_out / (1.0 - e), 0.0) / vt
+                    else:
+                        scale = 0.0
+                    y0[3] = vtx * scale
+                    y0[4] = vty * scale
+                    y0[5] = vtz * scale
+                    slide_t, slide_d, t_end = _slide(model, i, p, mu, y0[0:3], y0[3:6], settle_t, out)
+                    settle_t = t_end
+                    vt_final = math.sqrt(y0[3] ** 2 + y0[4] ** 2 + y0[5] ** 2)
+                else:
+                    vt_final = vt
+                t = settle_t
+                break
+            derivative(model, y0, f0)
+            g0 = surface_function(model, y0[0], y0[1], y0[2])
+            # Resolve the next hop: at most a fifth of its ballistic duration per step.
+            if gn > 0.0 and vn_out > 0.0:
+                h = min(h, 0.2 * 2.0 * vn_out / gn)
+            else:
+                h = min(h, 1.0)
+            continue
+        # No crossing in this step: advance.
+        if record:
+            for m in range(1, _DENSE_SAMPLES):
+                qx, qy, qz = hermite_position(y0, f0, y1, f1, h, m / _DENSE_SAMPLES)
+                _record_point(out, i, t + h * m / _DENSE_SAMPLES, qx, qy, qz, math.nan, math.nan, math.nan)
+            _record_point(out, i, t + h, y1[0], y1[1], y1[2], y1[3], y1[4], y1[5])
+        t += h
+        for j in range(6):
+            y0[j] = y1[j]
+            f0[j] = f1[j]
+        g0 = g1
+        r2 = y0[0] ** 2 + y0[1] ** 2 + y0[2] ** 2
+        if r2 > p.escape_radius * p.escape_radius:
+            # two-body energy of the inertial velocity v + omega x r
+            ivx = y0[3] - w * y0[1]
+            ivy = y0[4] + w * y0[0]
+            energy = 0.5 * (ivx * ivx + ivy * ivy + y0[5] ** 2) - model.gm / math.sqrt(r2)
+            if energy > 0.0:
+                status = ESCAPED
+                break
+        fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
+        h *= fac
+    out.status_code[i] = status
+    out.settling_time[i] = settle_t
+    out.n_impacts[i] = n_imp
+    out.final_position[i, 0] = y0[0]
+    out.final_position[i, 1] = y0[1]
+    out.final_position[i, 2] = y0[2]
+    out.final_velocity[i, 0] = y0[3]
+    out.final_velocity[i, 1] = y0[4]
+    out.final_velocity[i, 2] = y0[5]
+    out.final_tangential_speed[i] = vt_final
+    out.final_time[i] = t
+    out.sliding_time[i] = slide_t
+    out.sliding_distance[i] = slide_d
+    out.n_steps[i] = steps
+
+
+@njit(cache=True, nogil=True)
+def run_range(model, positions, velocities, restitution, friction, p: SimParams, out: Outputs,
+              lo: int, hi: int) -> None:
+    """Simulate trajectories lo..hi-1 of a batch (inputs already validated)."""
+    for i in range(lo, hi):
+        _run_one(model, i, positions[i], velocities[i], restitution[i], friction[i], p, out)
+
+
+@njit(cache=True, nogil=True)
+def first_inside(model, positions) -> int:
+    """Index of the first position on or inside the surface, or -1."""
+    for i in range(positions.shape[0]):
+        if surface_function(model, positions[i, 0], positions[i, 1], positions[i, 2]) <= 0.0:
+            return i
+    return -1
