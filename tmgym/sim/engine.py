@@ -323,12 +323,8 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
             # Effective gravity along -n at the impact point, and the expected rebound apex.
             gx, gy, gz = gravity(model, yc[0], yc[1], yc[2])
             gn = -((gx + w * w * yc[0]) * nx + (gy + w * w * yc[1]) * ny + gz * nz)
-            # Put the marker back on the outside of the surface by at most the impact tolerance.
-            d = surface_distance(model, yc[0], yc[1], yc[2])
-            push = max(-d, 0.0) + 1e-9
-            y0[0] = yc[0] + push * nx
-            y0[1] = yc[1] + push * ny
-            y0[2] = yc[2] + push * nz
+            for j in range(3):
+                y0[j] = yc[j]
             y0[3] = ox
             y0[4] = oy
             y0[5] = oz
@@ -355,6 +351,12 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
                     vt_final = vt
                 t = settle_t
                 break
+            # Lift the marker to the outside of the surface (by at most the impact tolerance) and fly on.
+            d = surface_distance(model, yc[0], yc[1], yc[2])
+            push = max(-d, 0.0) + 1e-9
+            y0[0] += push * nx
+            y0[1] += push * ny
+            y0[2] += push * nz
             derivative(model, y0, f0)
             g0 = surface_function(model, y0[0], y0[1], y0[2])
             # Resolve the next hop: at most a fifth of its ballistic duration per step.

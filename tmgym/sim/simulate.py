@@ -56,7 +56,7 @@ def _positive(value: float, name: str, upper: float = math.inf) -> float:
 def simulate_batch(body: Body, positions, velocities, restitution=0.1, *, friction=0.0,
                    scale_height: float = DEFAULT_SCALE_HEIGHT, max_time: float = DEFAULT_MAX_TIME,
                    rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, max_step: float = 600.0,
-                   escape_radius: float | None = None, impact_tolerance: float = 1e-6,
+                   escape_radius: float | None = None, impact_tolerance: float = 1e-9,
                    max_steps: int = 200_000, max_recorded_impacts: int = 32,
                    record_trajectory: bool = False, max_trajectory_points: int = 20_000,
                    n_threads: int | None = None) -> BatchResult:
@@ -154,7 +154,7 @@ def simulate(body: Body, position, velocity, restitution: float = 0.1, *, fricti
         if np.ndim(v) != 0:
             raise ValueError(f"{name} must be a number for a single release")
     opts = {"scale_height": DEFAULT_SCALE_HEIGHT, "max_time": DEFAULT_MAX_TIME, "rtol": DEFAULT_RTOL,
-            "atol": DEFAULT_ATOL, "max_step": 600.0, "escape_radius": None, "impact_tolerance": 1e-6,
+            "atol": DEFAULT_ATOL, "max_step": 600.0, "escape_radius": None, "impact_tolerance": 1e-9,
             "max_steps": 200_000}
     unknown = set(kwargs) - set(opts)
     if unknown:
