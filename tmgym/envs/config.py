@@ -1,0 +1,275 @@
+"""The environment's configuration: typed, validated, and spelled the same in YAML, Python and kwargs.
+
+A config comes from a YAML file in ``configs/envs/`` (or a dict, or nothing: the nominal
+defaults) with keyword overrides merged on top, e.g.
+``gymnasium.make("tmgym/TMRelease-v0", config="castalia", split="heldout", restitution=[0.05, 0.5])``.
+Every key is a field below; an unknown key, a value out of its range or an empty site list is
+refused with a ValueError that names it. See docs/environment.md for the table of keys.
+"""
+
+from __future__ import annotations
+
+import copy
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from ..bodies.base import Body
+
+PROJECT_ROOT = Path(__file__).resolve().parents[2]
+ENV_CONFIG_DIR = PROJECT_ROOT / "configs" / "envs"
+
+#: The six release parameters, in the order of the action vector (pinned ones are left out).
+RELEASE_DIMENSIONS = ("offset_east_m", "offset_north_m", "altitude_m", "speed_down_mps",
+                      "velocity_east_mps", "velocity_north_mps")
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, arbitrary_types_allowed=True)
+
+
+def _interval(value: Any, name: str) -> tuple[float, float]:
+    """A number (pinned) or a [low, high] pair as a (low, high) tuple."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return (float(value), float(value))
+    if isinstance(value, (list, tuple)) and len(value) == 2:
+        lo, hi = value
+        if lo > hi:
+            raise ValueError(f"{name} must be [low, high] with low <= high, got {list(value)}")
+        return (lo, hi)
+    raise ValueError(f"{name} must be a number or a [low, high] pair, got {value!r}")
+
+
+class _SplitMixin(_Strict):
+    holdout_fraction: float = Field(0.2, ge=0.0, lt=1.0, description="share of the sites held out from training")
+    split_seed: int = Field(0, ge=0, description="seed of the train/held-out permutation (not the episode seed)")
+
+
+class FixedSite(_Strict):
+    """One site (planetocentric degrees)."""
+
+    kind: Literal["fixed"] = "fixed"
+    lat_deg: float = Field(ge=-90.0, le=90.0)
+    lon_deg: float = Field(ge=-360.0, le=360.0)
+
+
+class SiteList(_SplitMixin):
+    """An explicit list of [lat_deg, lon_deg] sites."""
+
+    kind: Literal["list"] = "list"
+    sites: list[tuple[float, float]] = Field(min_length=1)
+
+    @field_validator("sites")
+    @classmethod
+    def _latitudes(cls, sites: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        for i, (lat, lon) in enumerate(sites):
+            if not -90.0 <= lat <= 90.0:
+                raise ValueError(f"sites[{i}] latitude must lie in [-90, 90] deg, got {lat}")
+            if not -360.0 <= lon <= 360.0:
+                raise ValueError(f"sites[{i}] longitude must lie in [-360, 360] deg, got {lon}")
+        return sites
+
+
+class UniformSites(_SplitMixin):
+    """A Fibonacci lattice of ``n_sites`` over the whole surface, drawn area-uniformly (or per direction)."""
+
+    kind: Literal["uniform"] = "uniform"
+    n_sites: int = Field(1000, ge=1, le=1_000_000)
+    weighting: Literal["area", "direction"] = "area"
+
+
+class BoxSites(_SplitMixin):
+    """The Fibonacci-lattice sites inside a latitude/longitude box (about ``n_sites`` of them).
+
+    ``lon_deg`` may wrap through 180: [170, -170] is the 20 deg band across the antimeridian.
+    """
+
+    kind: Literal["box"] = "box"
+    lat_deg: tuple[float, float]
+    lon_deg: tuple[float, float]
+    n_sites: int = Field(200, ge=1, le=1_000_000)
+    weighting: Literal["area", "direction"] = "area"
+
+    @field_validator("lat_deg")
+    @classmethod
+    def _lat(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not (-90.0 <= v[0] < v[1] <= 90.0):
+            raise ValueError(f"lat_deg must be [low, high] with -90 <= low < high <= 90, got {list(v)}")
+        return v
+
+    @field_validator("lon_deg")
+    @classmethod
+    def _lon(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not all(-360.0 <= x <= 360.0 for x in v) or v[0] == v[1]:
+            raise ValueError(f"lon_deg must be [low, high] in [-360, 360] deg with low != high, got {list(v)}")
+        return v
+
+
+SitesConfig = Annotated[Union[FixedSite, SiteList, UniformSites, BoxSites], Field(discriminator="kind")]
+
+
+class ReleaseConfig(_Strict):
+    """Range of each release parameter: a [low, high] pair maps an action in [-1, 1], a number pins it.
+
+    Position: offset from the point ``altitude_m`` above the site along its outward normal, in the
+    site's east/north plane. Velocity (body-fixed frame): ``speed_down_mps`` along the inward
+    normal plus east/north components.
+    """
+
+    offset_east_m: tuple[float, float] = (-50.0, 50.0)
+    offset_north_m: tuple[float, float] = (-50.0, 50.0)
+    altitude_m: tuple[float, float] = (100.0, 100.0)
+    speed_down_mps: tuple[float, float] = (0.0, 0.6)
+    velocity_east_mps: tuple[float, float] = (-0.1, 0.1)
+    velocity_north_mps: tuple[float, float] = (-0.1, 0.1)
+
+    @field_validator(*RELEASE_DIMENSIONS, mode="before")
+    @classmethod
+    def _to_interval(cls, v: Any, info) -> tuple[float, float]:
+        return _interval(v, info.field_name)
+
+    @model_validator(mode="after")
+    def _physical(self) -> "ReleaseConfig":
+        if self.altitude_m[0] <= 0.0:
+            raise ValueError(f"altitude_m must be > 0 m (above the surface), got {list(self.altitude_m)}")
+        if self.speed_down_mps[0] < 0.0:
+            raise ValueError(f"speed_down_mps must be >= 0 m/s (downward), got {list(self.speed_down_mps)}")
+        return self
+
+
+class NoiseConfig(_Strict):
+    """Release dispersion, per axis of the site's east/north/up frame (the paper: 10 m and 1 cm/s).
+
+    ``gaussian``: normal with these standard deviations; ``uniform``: uniform with the same standard
+    deviations (half-width sqrt(3) std); ``none``: no noise (and no random draws).
+    """
+
+    distribution: Literal["gaussian", "uniform", "none"] = "gaussian"
+    position_std_m: float = Field(10.0, ge=0.0)
+    velocity_std_mps: float = Field(0.01, ge=0.0)
+
+    @property
+    def enabled(self) -> bool:
+        return self.distribution != "none" and (self.position_std_m > 0.0 or self.velocity_std_mps > 0.0)
+
+
+class RewardConfig(_Strict):
+    """reward = -(time_weight * settling_time / time_scale_s + miss_weight * miss / miss_scale_m),
+    or minus the penalty of an escape, a time-out or a release point inside the body."""
+
+    time_weight: float = Field(1.0, ge=0.0)
+    miss_weight: float = Field(1.0, ge=0.0)
+    time_scale_s: float = Field(600.0, gt=0.0)
+    miss_scale_m: float = Field(10.0, gt=0.0)
+    escape_penalty: float = Field(20.0, ge=0.0)
+    timeout_penalty: float = Field(20.0, ge=0.0)
+    invalid_penalty: float = Field(20.0, ge=0.0)
+
+
+class TMReleaseConfig(_Strict):
+    """Everything that defines a TMRelease environment variant."""
+
+    body: Union[str, dict[str, Any], Body] = Field(
+        "nominal", description="body spec for tmgym.bodies.load_body, a path to a configs/bodies YAML, or a Body")
+    sites: SitesConfig = Field(default_factory=UniformSites)
+    split: Literal["all", "train", "heldout"] = "all"
+    restitution: tuple[float, float] = (0.1, 0.1)
+    friction: float = Field(0.0, ge=0.0)
+    scale_height: float = Field(0.02, gt=0.0, description="settling threshold on the rebound apex (m)")
+    max_time: float = Field(86400.0, gt=0.0, description="simulated-time limit per episode (s)")
+    release: ReleaseConfig = Field(default_factory=ReleaseConfig)
+    noise: NoiseConfig = Field(default_factory=NoiseConfig)
+    reward: RewardConfig = Field(default_factory=RewardConfig)
+
+    @field_validator("restitution", mode="before")
+    @classmethod
+    def _restitution(cls, v: Any) -> tuple[float, float]:
+        lo, hi = _interval(v, "restitution")
+        if not (0.0 <= lo <= hi < 1.0):
+            raise ValueError(f"restitution must lie in [0, 1), got {v!r}")
+        return (lo, hi)
+
+    @field_validator("sites", mode="before")
+    @classmethod
+    def _site_shorthand(cls, v: Any) -> Any:
+        if isinstance(v, (list, tuple)):  # sites: [[lat, lon], ...]
+            return {"kind": "list", "sites": v}
+        return v
+
+    @field_validator("noise", mode="before")
+    @classmethod
+    def _noise_shorthand(cls, v: Any) -> Any:
+        if v is None or v is False or v == "none":
+            return {"distribution": "none"}
+        return v
+
+
+def _merge(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """Deep-merge ``overrides`` into ``base``; a nested dict whose ``kind`` changes replaces the old one."""
+    out = dict(base)
+    for key, value in overrides.items():
+        old = out.get(key)
+        if isinstance(old, dict) and isinstance(value, dict) and value.get("kind", old.get("kind")) == old.get("kind"):
+            out[key] = _merge(old, value)
+        else:
+            out[key] = value
+    return out
+
+
+def resolve_path(path: str | Path) -> Path:
+    """A path as given if it exists (absolute or from the working directory), else from the project root."""
+    p = Path(path).expanduser()
+    if p.is_absolute() or p.exists():
+        return p
+    return PROJECT_ROOT / p
+
+
+def _config_file(name: str | Path) -> Path:
+    text = str(name)
+    if not text.endswith((".yaml", ".yml")) and "/" not in text and "\\" not in text:
+        path = ENV_CONFIG_DIR / f"{text}.yaml"  # a variant name, e.g. "nominal"
+        if not path.exists():
+            known = sorted(p.stem for p in ENV_CONFIG_DIR.glob("*.yaml"))
+            raise ValueError(f"config: no environment variant named {text!r}; known: {known}")
+        return path
+    path = resolve_path(text)
+    if not path.exists():
+        raise ValueError(f"config: file {str(path)!r} does not exist")
+    return path
+
+
+def load_config(config: "str | Path | dict[str, Any] | TMReleaseConfig | None" = None,
+                **overrides: Any) -> TMReleaseConfig:
+    """Build a validated :class:`TMReleaseConfig` from a variant name, a YAML path, a dict or a config,
+    with keyword ``overrides`` (the same keys) merged on top.
+
+    Raises ValueError naming the offending key for unknown keys, out-of-range values and empty site lists.
+    """
+    source = "config"
+    if config is None:
+        data: dict[str, Any] = {}
+    elif isinstance(config, TMReleaseConfig):
+        if not overrides:
+            return config
+        data = config.model_dump(exclude_defaults=True)
+        if isinstance(config.body, Body):
+            data["body"] = config.body
+    elif isinstance(config, dict):
+        data = copy.deepcopy(config)
+    elif isinstance(config, (str, Path)):
+        path = _config_file(config)
+        source = str(path)
+        with open(path) as fh:
+            data = yaml.safe_load(fh) or {}
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: the top level must be a mapping of config keys")
+    else:
+        raise ValueError(f"config must be a variant name, a YAML path, a dict or a TMReleaseConfig, "
+                         f"got {type(config).__name__}")
+    data = _merge(data, overrides)
+    try:
+        return TMReleaseConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ValueError(f"invalid environment config ({source}):\n{exc}") from exc
