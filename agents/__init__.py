@@ -1,0 +1,1 @@
+"""Policies, training, evaluation, reports and campaigns built on tmgym."""

@@ -1,0 +1,1 @@
+"""Generated reports (paper reproduction, benchmarks)."""
