@@ -117,7 +117,7 @@ class Body(ABC):
         """Radius (m) of the smallest centred sphere that contains the body."""
 
     @abstractmethod
-    def _make_kernel_model(self) -> _k.KernelModel:
+    def _make_kernel_model(self) -> _k.AnyModel:
         """Build the compiled view of this body."""
 
     @abstractmethod
@@ -149,10 +149,10 @@ class Body(ABC):
         return math.inf if self.omega == 0.0 else 2.0 * math.pi / self.omega
 
     @cached_property
-    def _kernel_model(self) -> _k.KernelModel:
+    def _kernel_model(self) -> _k.AnyModel:
         return self._make_kernel_model()
 
-    def kernel_model(self) -> _k.KernelModel:
+    def kernel_model(self) -> _k.AnyModel:
         """The plain-data view of the body used by compiled code (built once, cached)."""
         return self._kernel_model
 

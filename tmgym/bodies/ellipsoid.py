@@ -8,7 +8,6 @@ import numpy as np
 
 from ..constants import SECONDS_PER_HOUR
 from . import kernel as _k
-from ._polyhedron_kernels import empty_polyhedron_arrays
 from .base import Body, check_positive, direction_of, rotation_rate
 
 
@@ -72,9 +71,9 @@ class Ellipsoid(Body):
     def bounding_radius(self) -> float:
         return self.semi_axes[0]
 
-    def _make_kernel_model(self) -> _k.KernelModel:
-        return _k.KernelModel(kind=_k.KIND_ELLIPSOID, gm=self.gm, omega=self.omega, semi_axes=np.array(self.semi_axes),
-                              poly=empty_polyhedron_arrays(), bounding_radius=self.bounding_radius)
+    def _make_kernel_model(self) -> _k.AnyModel:
+        return _k.make_kernel_model(_k.KIND_ELLIPSOID, self.gm, self.omega, self.bounding_radius,
+                                    semi_axes=np.array(self.semi_axes))
 
     def surface_point(self, lat_deg, lon_deg) -> tuple[np.ndarray, np.ndarray]:
         """Surface point (m) and outward unit normal at planetocentric latitude/longitude (deg)."""

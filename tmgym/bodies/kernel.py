@@ -1,20 +1,25 @@
 """The one compiled view of a body that the engine sees.
 
-Every body turns itself into a :class:`KernelModel` (plain floats and arrays), and the
-functions here dispatch on ``model.kind``. The integrator is written once against them, so
-whatever runs on an :class:`~tmgym.bodies.Ellipsoid` runs on a
-:class:`~tmgym.bodies.Polyhedron`.
+Every body turns itself into a small NamedTuple of plain floats and arrays — an
+:class:`EllipsoidModel` or a :class:`PolyhedronModel` — and the functions here pick the body's
+kernels by the *type* of that model when numba compiles the caller. The integrator is written
+once against them, so whatever runs on an :class:`~tmgym.bodies.Ellipsoid` runs on a
+:class:`~tmgym.bodies.Polyhedron`, and each is compiled for its own kind: an ellipsoid run never
+passes the (large) polyhedron arrays through its hot loop.
+
+Both models carry ``gm`` (G*M, m^3/s^2), ``omega`` (spin rate about +z, rad/s) and
+``bounding_radius`` (m, a centred sphere containing the body).
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple
+from typing import NamedTuple, Union
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from .._parallel import run_chunked
-
 from ._ellipsoid_kernels import (
     ellipsoid_acceleration,
     ellipsoid_normal,
@@ -34,76 +39,129 @@ KIND_ELLIPSOID = 0
 KIND_POLYHEDRON = 1
 
 
-class KernelModel(NamedTuple):
-    """Plain-data description of a body for compiled code.
+class EllipsoidModel(NamedTuple):
+    """Compiled view of a homogeneous ellipsoid; semi_axes is a (3,) float64 array (m)."""
 
-    kind: ``KIND_ELLIPSOID`` or ``KIND_POLYHEDRON``; gm: G*M (m^3/s^2); omega: spin rate about +z
-    (rad/s); semi_axes: (a, b, c) in m (ellipsoid only); poly: polyhedron arrays (empty for an
-    ellipsoid); bounding_radius: radius (m) of a centred sphere that contains the body.
-    """
-
-    kind: int
     gm: float
     omega: float
-    semi_axes: np.ndarray  # (3,) float64
+    semi_axes: np.ndarray
+    bounding_radius: float
+
+
+class PolyhedronModel(NamedTuple):
+    """Compiled view of a constant-density polyhedron (see ``_polyhedron_kernels``)."""
+
+    gm: float
+    omega: float
     poly: PolyhedronArrays
     bounding_radius: float
 
 
-@njit(cache=True)
+AnyModel = Union[EllipsoidModel, PolyhedronModel]
+
+
+def make_kernel_model(kind: int, gm: float, omega: float, bounding_radius: float,
+                      semi_axes: np.ndarray | None = None, poly: PolyhedronArrays | None = None) -> AnyModel:
+    """The model of a body of the given kind (``KIND_ELLIPSOID`` needs semi_axes, ``KIND_POLYHEDRON`` poly)."""
+    if kind == KIND_ELLIPSOID:
+        return EllipsoidModel(float(gm), float(omega), np.ascontiguousarray(semi_axes, dtype=np.float64),
+                              float(bounding_radius))
+    if kind == KIND_POLYHEDRON:
+        return PolyhedronModel(float(gm), float(omega), poly, float(bounding_radius))
+    raise ValueError(f"kind must be KIND_ELLIPSOID (0) or KIND_POLYHEDRON (1), got {kind!r}")
+
+
+def KernelModel(*, kind: int, gm: float, omega: float, bounding_radius: float,  # noqa: N802
+                semi_axes: np.ndarray | None = None, poly: PolyhedronArrays | None = None) -> AnyModel:
+    """Keyword form of :func:`make_kernel_model`."""
+    return make_kernel_model(kind, gm, omega, bounding_radius, semi_axes=semi_axes, poly=poly)
+
+
+def _is_ellipsoid(model_type) -> bool:
+    return getattr(model_type, "instance_class", None) is EllipsoidModel
+
+
+def _is_polyhedron(model_type) -> bool:
+    return getattr(model_type, "instance_class", None) is PolyhedronModel
+
+
 def gravity(model, x: float, y: float, z: float):
-    """Gravitational acceleration (m/s^2) at a point of the body frame."""
-    if model.kind == KIND_ELLIPSOID:
-        a = model.semi_axes[0]
-        b = model.semi_axes[1]
-        c = model.semi_axes[2]
-        return ellipsoid_acceleration(a, b, c, model.gm, x, y, z)
-    return polyhedron_acceleration(model.poly, x, y, z)
+    """Gravitational acceleration (m/s^2) at a point of the body frame (compiled code only)."""
+    raise NotImplementedError("call from numba-compiled code, or use Body.acceleration")
 
 
-@njit(cache=True)
 def potential(model, x: float, y: float, z: float) -> float:
-    """Gravitational potential U (m^2/s^2, positive) at a point of the body frame."""
-    if model.kind == KIND_ELLIPSOID:
-        a = model.semi_axes[0]
-        b = model.semi_axes[1]
-        c = model.semi_axes[2]
-        return ellipsoid_potential(a, b, c, model.gm, x, y, z)
-    return polyhedron_potential(model.poly, x, y, z)
+    """Gravitational potential U (m^2/s^2, positive) at a point (compiled code only)."""
+    raise NotImplementedError("call from numba-compiled code, or use Body.potential")
 
 
-@njit(cache=True)
 def surface_function(model, x: float, y: float, z: float) -> float:
-    """Continuous signed function (m), > 0 outside, < 0 inside, 0 exactly on the surface."""
-    if model.kind == KIND_ELLIPSOID:
-        a = model.semi_axes[0]
-        b = model.semi_axes[1]
-        c = model.semi_axes[2]
-        return ellipsoid_surface_function(a, b, c, x, y, z)
-    return polyhedron_surface_function(model.poly, x, y, z)
+    """Continuous signed function (m), > 0 outside, < 0 inside, 0 on the surface (compiled code only)."""
+    raise NotImplementedError("call from numba-compiled code, or use Body.surface_function")
 
 
-@njit(cache=True)
 def surface_distance(model, x: float, y: float, z: float) -> float:
-    """Signed distance estimate (m) to the surface, from :func:`surface_function` and its gradient."""
-    f = surface_function(model, x, y, z)
-    if model.kind == KIND_ELLIPSOID:
-        a = model.semi_axes[0]
-        b = model.semi_axes[1]
-        c = model.semi_axes[2]
-        return f / ellipsoid_surface_gradient_norm(a, b, c, x, y, z)
-    return f
+    """Signed distance estimate (m) to the surface (compiled code only)."""
+    raise NotImplementedError("call from numba-compiled code")
 
 
-@njit(cache=True)
 def surface_normal(model, x: float, y: float, z: float):
-    """Outward unit normal of the surface at (or nearest to) a point."""
-    if model.kind == KIND_ELLIPSOID:
-        a = model.semi_axes[0]
-        b = model.semi_axes[1]
-        c = model.semi_axes[2]
-        return ellipsoid_normal(a, b, c, x, y, z)
-    return polyhedron_normal(model.poly, x, y, z)
+    """Outward unit normal of the surface at (or nearest to) a point (compiled code only)."""
+    raise NotImplementedError("call from numba-compiled code, or use Body.normal")
+
+
+@overload(gravity, jit_options={"cache": True})
+def _gravity(model, x, y, z):
+    if _is_ellipsoid(model):
+        return lambda model, x, y, z: ellipsoid_acceleration(model.semi_axes[0], model.semi_axes[1],
+                                                             model.semi_axes[2], model.gm, x, y, z)
+    if _is_polyhedron(model):
+        return lambda model, x, y, z: polyhedron_acceleration(model.poly, x, y, z)
+    return None
+
+
+@overload(potential, jit_options={"cache": True})
+def _potential(model, x, y, z):
+    if _is_ellipsoid(model):
+        return lambda model, x, y, z: ellipsoid_potential(model.semi_axes[0], model.semi_axes[1],
+                                                          model.semi_axes[2], model.gm, x, y, z)
+    if _is_polyhedron(model):
+        return lambda model, x, y, z: polyhedron_potential(model.poly, x, y, z)
+    return None
+
+
+@overload(surface_function, jit_options={"cache": True})
+def _surface_function(model, x, y, z):
+    if _is_ellipsoid(model):
+        return lambda model, x, y, z: ellipsoid_surface_function(model.semi_axes[0], model.semi_axes[1],
+                                                                 model.semi_axes[2], x, y, z)
+    if _is_polyhedron(model):
+        return lambda model, x, y, z: polyhedron_surface_function(model.poly, x, y, z)
+    return None
+
+
+@overload(surface_distance, jit_options={"cache": True})
+def _surface_distance(model, x, y, z):
+    if _is_ellipsoid(model):
+        def impl(model, x, y, z):
+            a = model.semi_axes[0]
+            b = model.semi_axes[1]
+            c = model.semi_axes[2]
+            return ellipsoid_surface_function(a, b, c, x, y, z) / ellipsoid_surface_gradient_norm(a, b, c, x, y, z)
+        return impl
+    if _is_polyhedron(model):
+        return lambda model, x, y, z: polyhedron_surface_function(model.poly, x, y, z)
+    return None
+
+
+@overload(surface_normal, jit_options={"cache": True})
+def _surface_normal(model, x, y, z):
+    if _is_ellipsoid(model):
+        return lambda model, x, y, z: ellipsoid_normal(model.semi_axes[0], model.semi_axes[1],
+                                                       model.semi_axes[2], x, y, z)
+    if _is_polyhedron(model):
+        return lambda model, x, y, z: polyhedron_normal(model.poly, x, y, z)
+    return None
 
 
 @njit(cache=True, nogil=True)
@@ -122,27 +180,27 @@ def _fill(model, what: int, points: np.ndarray, out: np.ndarray, lo: int, hi: in
             out[i, 0], out[i, 1], out[i, 2] = surface_normal(model, x, y, z)
 
 
-def _many(model: KernelModel, what: int, points: np.ndarray, width: int) -> np.ndarray:
+def _many(model: AnyModel, what: int, points: np.ndarray, width: int) -> np.ndarray:
     out = np.empty((points.shape[0], width))
     run_chunked(lambda lo, hi: _fill(model, what, points, out, lo, hi), points.shape[0], chunk=4096)
     return out
 
 
-def gravity_many(model: KernelModel, points: np.ndarray) -> np.ndarray:
+def gravity_many(model: AnyModel, points: np.ndarray) -> np.ndarray:
     """Gravity (N, 3) at (N, 3) points."""
     return _many(model, 0, points, 3)
 
 
-def potential_many(model: KernelModel, points: np.ndarray) -> np.ndarray:
+def potential_many(model: AnyModel, points: np.ndarray) -> np.ndarray:
     """Potential (N,) at (N, 3) points."""
     return _many(model, 1, points, 1)[:, 0]
 
 
-def surface_function_many(model: KernelModel, points: np.ndarray) -> np.ndarray:
+def surface_function_many(model: AnyModel, points: np.ndarray) -> np.ndarray:
     """:func:`surface_function` (N,) at (N, 3) points."""
     return _many(model, 2, points, 1)[:, 0]
 
 
-def surface_normal_many(model: KernelModel, points: np.ndarray) -> np.ndarray:
+def surface_normal_many(model: AnyModel, points: np.ndarray) -> np.ndarray:
     """:func:`surface_normal` (N, 3) at (N, 3) points."""
     return _many(model, 3, points, 3)
