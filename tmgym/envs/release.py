@@ -60,19 +60,24 @@ class ActionScaling:
         return params
 
     def to_action(self, params: np.ndarray) -> np.ndarray:
-        """(N, k) actions of (N, 6) release parameters (not clipped; exact where a float action exists)."""
+        """(N, k) actions of (N, 6) release parameters, not clipped.
+
+        Of the float actions next to (x - c) / h, the one whose release is nearest x is taken:
+        exact wherever some float action maps onto x, else within half an ulp of max(|lo|, |hi|).
+        """
         x = params[:, self.free]
         c, h = self.centre[self.free], self.half_width[self.free]
-        a = (x - c) / h
-        for _ in range(4):  # nudge by ulps until the forward map lands exactly on x
-            fwd = np.clip(c + a * h, self.low[self.free], self.high[self.free])
-            off = fwd != x
-            inside = (x >= self.low[self.free]) & (x <= self.high[self.free])
-            off &= inside
-            if not off.any():
-                break
-            a = np.where(off, np.nextafter(a, np.where(fwd < x, np.inf, -np.inf)), a)
-        return a
+        a0 = (x - c) / h
+        candidates = [a0]
+        for direction in (np.inf, -np.inf):
+            a = a0
+            for _ in range(2):
+                a = np.nextafter(a, direction)
+                candidates.append(a)
+        cand = np.stack(candidates)  # (5, N, k)
+        err = np.abs(np.clip(c + cand * h, self.low[self.free], self.high[self.free]) - x)
+        best = np.argmin(err, axis=0)  # first minimum: a0 when it is already exact
+        return np.take_along_axis(cand, best[None], axis=0)[0]
 
 
 @dataclass(frozen=True)
@@ -140,10 +145,11 @@ def action_for_release(speed_down_mps, *, offset_east_m=0.0, offset_north_m=0.0,
     """The action (k,) or (N, k) float64 that makes the given release under ``config``.
 
     Arguments broadcast together; ``altitude_m=None`` means the pinned altitude. A value for a
-    pinned parameter must equal its pin (else ValueError). The action is exact — release_for_action
-    gives back these values to the last bit — whenever a float action maps onto them, which holds
-    for zero offsets and lateral speeds of symmetric ranges and for ranges narrower than 2 units.
-    Values outside a range give actions outside [-1, 1] (the env would clip them) unless ``clip``.
+    pinned parameter must equal its pin (else ValueError). release_for_action gives these values
+    back to the bit wherever a float action maps onto them (zero offsets and lateral speeds of
+    symmetric ranges always), else to within half an ulp of the range's largest magnitude
+    (5.6e-17 m/s for the default 0-0.6 m/s): float64 actions in [-1, 1] cannot resolve finer. Values outside a range give actions
+    outside [-1, 1] (the env would clip them) unless ``clip``.
     """
     scaling = _scaling(config)
     if altitude_m is None:

@@ -98,21 +98,19 @@ def render_episode(core, episodes=None, last=None, width_px: int = 960, height_p
 def _draw_3d(ax, geo: dict[str, Any]) -> None:
     if geo["path"] is not None:
         p = geo["path"]
-        ax.plot(p[:, 0], p[:, 1], p[:, 2], color="tab:blue", lw=1.2, label="trajectory")
+        ax.plot(p[:, 0], p[:, 1], p[:, 2], color="tab:blue", lw=2.0)
     if geo["bounces"] is not None and len(geo["bounces"]):
         b = geo["bounces"]
-        ax.scatter(b[:, 0], b[:, 1], b[:, 2], color="tab:orange", s=10, label="bounces")
+        ax.scatter(b[:, 0], b[:, 1], b[:, 2], color="tab:orange", s=12)
     if geo["release"] is not None:
         q = geo["release"]
-        ax.scatter([q[0]], [q[1]], [q[2]], color="tab:blue", marker="^", s=40, label="release")
+        ax.scatter([q[0]], [q[1]], [q[2]], color="tab:blue", marker="^", s=40)
     if geo["site"] is not None:
         s = geo["site"]
-        ax.scatter([s[0]], [s[1]], [s[2]], color="tab:red", marker="*", s=80, label="target site")
+        ax.scatter([s[0]], [s[1]], [s[2]], color="tab:red", marker="*", s=80)
     if geo["rest"] is not None:
         q = geo["rest"]
-        ax.scatter([q[0]], [q[1]], [q[2]], color="tab:green", marker="o", s=30, label="rest")
-    if geo["site"] is not None:
-        ax.legend(loc="lower left", fontsize=7)
+        ax.scatter([q[0]], [q[1]], [q[2]], color="tab:green", marker="o", s=30)
 
 
 def _draw_local(ax, geo: dict[str, Any]) -> None:
@@ -144,7 +142,7 @@ def _draw_local(ax, geo: dict[str, Any]) -> None:
     if geo["rest"] is not None:
         re_, rn = local(geo["rest"])
         ax.scatter(re_, rn, color="tab:green", s=40, zorder=4, label="rest")
-        ax.add_patch(_circle(float(np.hypot(re_[0], rn[0]))))
+        ax.add_patch(_circle(float(np.hypot(re_[0], rn[0]))))  # the miss, as seen in the plane
     ax.legend(loc="best", fontsize=7)
 
 
