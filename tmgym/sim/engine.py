@@ -129,8 +129,9 @@ def _slide(model, i, p, mu, pos, vel, t, out):
     """Coulomb sliding on the surface until at rest; returns (time, distance, end time).
 
     The marker stays on the surface: each explicit step moves it in the tangent plane under the
-    tangential part of gravity + centrifugal + Coriolis and kinetic friction mu N, then projects
-    it back onto the surface. It stops when slower than 1 mm/s... and static friction holds.
+    tangential part of gravity + centrifugal + Coriolis and kinetic friction mu N (N the normal
+    load), then projects it back onto the surface. A stop inside a step is resolved exactly; the
+    slide ends when the marker is at rest and static friction holds it (|a_t| <= mu N).
     """
     w = model.omega
     t0 = t
