@@ -82,17 +82,23 @@ def surface_distance(body: Body, points_a, points_b, max_segment_angle: float = 
     w = w / wn[:, None]
 
     out = _norm(b - a)  # exact for coincident directions (theta ~ 0)
-    far = theta > _TINY_ANGLE
-    if np.any(far):
-        k = int(min(max_segments, max(1, math.ceil(float(theta[far].max()) / step))))
-        if k > 1:
-            fractions = np.arange(1, k) / k  # interior samples
-            phi = theta[far, None] * fractions[None, :]  # (M, k-1)
-            dirs = (np.cos(phi)[..., None] * ua[far, None, :] + np.sin(phi)[..., None] * w[far, None, :])
+    far = np.flatnonzero(theta > _TINY_ANGLE)
+    if far.size:
+        # each pair's own segment count, so a pair's length never depends on the rest of the batch
+        k = np.clip(np.ceil(theta[far] / step), 1, max_segments).astype(np.int64)
+        k_max = int(k.max())
+        path = np.repeat(b[far, None, :], k_max + 1, axis=1)  # samples j >= k_i stay at B: zero segments
+        path[:, 0] = a[far]
+        if k_max > 1:
+            kf = k[:, None].astype(np.float64)
+            frac = np.arange(1, k_max)[None, :] / kf  # (M, k_max - 1); >= 1 past a pair's own end
+            phi = theta[far, None] * frac
+            dirs = np.cos(phi)[..., None] * ua[far, None, :] + np.sin(phi)[..., None] * w[far, None, :]
             lat, lon = lat_lon_of(dirs.reshape(-1, 3))
-            inner, _ = body.surface_point(lat, lon)
-            inner = np.asarray(inner).reshape(-1, k - 1, 3)
-            path = np.concatenate([a[far, None, :], inner, b[far, None, :]], axis=1)
-            seg = np.diff(path, axis=1)
-            out[far] = np.sqrt(np.einsum("ijk,ijk->ij", seg, seg)).sum(axis=1)
+            pts, _ = body.surface_point(lat, lon)
+            inner = (frac < 1.0)[..., None]
+            path[:, 1:k_max] = np.where(inner, np.asarray(pts).reshape(far.size, k_max - 1, 3), path[:, 1:k_max])
+        seg = np.diff(path, axis=1)
+        lengths = np.sqrt(np.einsum("ijk,ijk->ij", seg, seg))
+        out[far] = np.cumsum(lengths, axis=1)[np.arange(far.size), k - 1]  # sequential: batch-independent
     return out[0] if (single and single_b) else out
