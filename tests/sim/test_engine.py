@@ -205,3 +205,26 @@ def test_no_call_can_hang(nominal):
     assert r.status == "timeout" and r.n_steps == 500
     r = simulate(nominal, pos, np.zeros(3), 0.5, max_time=60.0)
     assert r.status == "timeout" and r.final_time == pytest.approx(60.0)
+
+
+def test_threads_do_not_change_results(nominal):
+    rng = np.random.default_rng(3)
+    pos0, vel0 = _optimal_release(nominal, -20.0, 120.0)
+    pos = pos0 + rng.normal(0, 10.0, (64, 3))
+    vel = vel0 + rng.normal(0, 0.01, (64, 3))
+    one = simulate_batch(nominal, pos, vel, 0.2, n_threads=1)
+    many = simulate_batch(nominal, pos, vel, 0.2, n_threads=4)
+    np.testing.assert_array_equal(one.settling_time, many.settling_time)
+    np.testing.assert_array_equal(one.final_position, many.final_position)
+    np.testing.assert_array_equal(one.impacts[:, :3], many.impacts[:, :3])
+
+
+def test_recorded_trajectory_follows_the_flight(nominal):
+    pos, vel = _optimal_release(nominal, 0.0, 45.0)
+    r = simulate(nominal, pos, vel, E, record_trajectory=True)
+    t, states = r.trajectory
+    assert np.all(np.diff(t) >= 0) and t[0] == 0.0 and t[-1] == pytest.approx(r.impacts[-1].time)
+    np.testing.assert_array_equal(states[0, :3], pos)
+    assert np.all(nominal.surface_function(states[:, :3]) > -1e-6)  # never inside the body
+    for imp in r.impacts:  # every impact point is on the recorded path
+        assert np.min(np.linalg.norm(states[:, :3] - imp.point, axis=1)) < 1e-6
