@@ -28,12 +28,23 @@ import math
 import numpy as np
 
 from .base import Body, as_points, lat_lon_of
+from .ellipsoid import Ellipsoid
 
 _TINY_ANGLE = 1e-12
 
 
 def _norm(v: np.ndarray) -> np.ndarray:
     return np.sqrt(np.einsum("ij,ij->i", v, v))
+
+
+def _surface_points(body: Body, dirs: np.ndarray) -> np.ndarray:
+    """Outermost surface crossings of the rays along unit ``dirs`` (M, 3)."""
+    if type(body) is Ellipsoid:  # the same ray-ellipsoid formula as surface_point, without the lat/lon round trip
+        axes = np.asarray(body.semi_axes)
+        return dirs / np.sqrt(np.einsum("ij,ij->i", dirs / axes, dirs / axes))[:, None]
+    lat, lon = lat_lon_of(dirs)
+    pts, _ = body.surface_point(lat, lon)
+    return np.asarray(pts).reshape(-1, 3)
 
 
 def surface_distance(body: Body, points_a, points_b, max_segment_angle: float = 0.01,
@@ -84,21 +95,21 @@ def surface_distance(body: Body, points_a, points_b, max_segment_angle: float = 
     out = _norm(b - a)  # exact for coincident directions (theta ~ 0)
     far = np.flatnonzero(theta > _TINY_ANGLE)
     if far.size:
-        # each pair's own segment count, so a pair's length never depends on the rest of the batch
+        # each pair gets its own segment count k, so its length never depends on the rest of the batch
         k = np.clip(np.ceil(theta[far] / step), 1, max_segments).astype(np.int64)
-        k_max = int(k.max())
-        path = np.repeat(b[far, None, :], k_max + 1, axis=1)  # samples j >= k_i stay at B: zero segments
-        path[:, 0] = a[far]
-        if k_max > 1:
-            kf = k[:, None].astype(np.float64)
-            frac = np.arange(1, k_max)[None, :] / kf  # (M, k_max - 1); >= 1 past a pair's own end
-            phi = theta[far, None] * frac
-            dirs = np.cos(phi)[..., None] * ua[far, None, :] + np.sin(phi)[..., None] * w[far, None, :]
-            lat, lon = lat_lon_of(dirs.reshape(-1, 3))
-            pts, _ = body.surface_point(lat, lon)
-            inner = (frac < 1.0)[..., None]
-            path[:, 1:k_max] = np.where(inner, np.asarray(pts).reshape(far.size, k_max - 1, 3), path[:, 1:k_max])
-        seg = np.diff(path, axis=1)
-        lengths = np.sqrt(np.einsum("ijk,ijk->ij", seg, seg))
-        out[far] = np.cumsum(lengths, axis=1)[np.arange(far.size), k - 1]  # sequential: batch-independent
+        n_inner = k - 1
+        start = np.concatenate([[0], np.cumsum(k + 1)[:-1]])  # pair i's polyline: path[start_i : start_i + k_i + 1]
+        path = np.empty((int(np.sum(k + 1)), 3))
+        path[start] = a[far]
+        path[start + k] = b[far]
+        if n_inner.sum():
+            rows = np.repeat(np.arange(far.size), n_inner)
+            j = np.arange(rows.size) - np.repeat(np.cumsum(n_inner) - n_inner, n_inner) + 1  # 1 .. k_i - 1
+            phi = theta[far][rows] * j / k[rows]
+            dirs = np.cos(phi)[:, None] * ua[far][rows] + np.sin(phi)[:, None] * w[far][rows]
+            path[start[rows] + j] = _surface_points(body, dirs)
+        seg = np.diff(path, axis=0)
+        lengths = np.append(np.sqrt(np.einsum("ij,ij->i", seg, seg)), 0.0)
+        lengths[start[1:] - 1] = 0.0  # the joins between consecutive polylines
+        out[far] = np.add.reduceat(lengths, start)  # every slice: k_i segments and one zero
     return out[0] if (single and single_b) else out

@@ -208,8 +208,10 @@ class ReleaseCore:
         miss = np.full(n, np.nan)
         travel = np.full(n, np.nan)
         if settled.any():
-            miss[settled] = surface_distance(self.body, rest[settled], s.point[settled])
-            travel[settled] = surface_distance(self.body, first_impact[settled], rest[settled])
+            m = int(settled.sum())  # one call for both distances
+            d = surface_distance(self.body, np.concatenate([rest[settled], first_impact[settled]]),
+                                 np.concatenate([s.point[settled], rest[settled]]))
+            miss[settled], travel[settled] = d[:m], d[m:]
         fi_lat, fi_lon = _lat_lon(first_impact)
         rest_lat, rest_lon = _lat_lon(rest)
         rew, time_cost, miss_cost = reward(status, settling, miss, self.config.reward)
