@@ -27,14 +27,11 @@ import math
 
 import numpy as np
 
+from . import _geodesy_kernels as _gk
 from .base import Body, as_points, lat_lon_of
 from .ellipsoid import Ellipsoid
 
 _TINY_ANGLE = 1e-12
-
-
-def _norm(v: np.ndarray) -> np.ndarray:
-    return np.sqrt(np.einsum("ij,ij->i", v, v))
 
 
 def _surface_points(body: Body, dirs: np.ndarray) -> np.ndarray:
@@ -73,43 +70,9 @@ def surface_distance(body: Body, points_a, points_b, max_segment_angle: float = 
     if isinstance(max_segments, bool) or not isinstance(max_segments, (int, np.integer)) or max_segments < 1:
         raise ValueError(f"max_segments must be an integer >= 1, got {max_segments!r}")
 
-    ra = _norm(a)
-    rb = _norm(b)
-    if np.any(ra == 0.0) or np.any(rb == 0.0):
+    if np.any(np.einsum("ij,ij->i", a, a) == 0.0) or np.any(np.einsum("ij,ij->i", b, b) == 0.0):
         raise ValueError("points_a and points_b must not be the centre of mass")
-    ua = a / ra[:, None]
-    ub = b / rb[:, None]
-    cos_t = np.einsum("ij,ij->i", ua, ub)
-    # w: unit vector in the section plane, orthogonal to a, on B's side; |w| before scaling is sin(theta).
-    w = ub - cos_t[:, None] * ua
-    wn = _norm(w)
-    theta = np.arctan2(wn, cos_t)
-    degenerate = wn < 1e-9
-    if np.any(degenerate):  # B along +-A: fall back on the plane through A and the z (or y) axis
-        axis = np.where(np.abs(ua[degenerate, 2:3]) < 0.9, [[0.0, 0.0, 1.0]], [[0.0, 1.0, 0.0]])
-        w_fb = axis - np.einsum("ij,ij->i", axis, ua[degenerate])[:, None] * ua[degenerate]
-        w[degenerate] = w_fb
-        wn[degenerate] = _norm(w_fb)
-    w = w / wn[:, None]
-
-    out = _norm(b - a)  # exact for coincident directions (theta ~ 0)
-    far = np.flatnonzero(theta > _TINY_ANGLE)
-    if far.size:
-        # each pair gets its own segment count k, so its length never depends on the rest of the batch
-        k = np.clip(np.ceil(theta[far] / step), 1, max_segments).astype(np.int64)
-        n_inner = k - 1
-        start = np.concatenate([[0], np.cumsum(k + 1)[:-1]])  # pair i's polyline: path[start_i : start_i + k_i + 1]
-        path = np.empty((int(np.sum(k + 1)), 3))
-        path[start] = a[far]
-        path[start + k] = b[far]
-        if n_inner.sum():
-            rows = np.repeat(np.arange(far.size), n_inner)
-            j = np.arange(rows.size) - np.repeat(np.cumsum(n_inner) - n_inner, n_inner) + 1  # 1 .. k_i - 1
-            phi = theta[far][rows] * j / k[rows]
-            dirs = np.cos(phi)[:, None] * ua[far][rows] + np.sin(phi)[:, None] * w[far][rows]
-            path[start[rows] + j] = _surface_points(body, dirs)
-        seg = np.diff(path, axis=0)
-        lengths = np.append(np.sqrt(np.einsum("ij,ij->i", seg, seg)), 0.0)
-        lengths[start[1:] - 1] = 0.0  # the joins between consecutive polylines
-        out[far] = np.add.reduceat(lengths, start)  # every slice: k_i segments and one zero
-    return out[0] if (single and single_b) else out
+    k, dirs, offsets = _gk.plan_paths(a, b, step, int(max_segments), _TINY_ANGLE)
+    pts = _surface_points(body, dirs) if dirs.shape[0] else dirs
+    out = _gk.polyline_lengths(a, b, np.ascontiguousarray(pts, dtype=np.float64), k, offsets)
+    return float(out[0]) if (single and single_b) else out

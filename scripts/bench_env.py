@@ -1,0 +1,99 @@
+"""Environment steps per second: the native batched VectorEnv against gymnasium's SyncVectorEnv.
+
+Both run the same environment (``tmgym/TMRelease-v0``, default: the nominal variant with random
+sites, the paper's dispersions and e = 0.1) with the same random actions and SAME_STEP autoreset,
+in the same process, interleaved block by block so that load on a shared machine hits both alike.
+Also timed: the SB3 VecEnv adapter, and the bare ``simulate_batch`` call on the same releases
+(the floor the env overhead sits on). Reports medians over the repeats and the median of the
+per-repeat ratios.
+
+    .venv/bin/python scripts/bench_env.py                # N = 64, 7 repeats
+    .venv/bin/python scripts/bench_env.py --num-envs 256 --repeats 5 --config embedded_irregular
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+
+import gymnasium as gym
+import numpy as np
+from gymnasium.vector import AutoresetMode
+
+import tmgym  # noqa: F401  (registers the env)
+from tmgym.envs import TMReleaseSB3VecEnv, TMReleaseVectorEnv
+from tmgym.sim import simulate_batch
+
+
+def _time_steps(step, actions: np.ndarray) -> float:
+    t0 = time.perf_counter()
+    for a in actions:
+        step(a)
+    return time.perf_counter() - t0
+
+
+def main(argv: list[str] | None = None) -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--num-envs", type=int, default=64)
+    p.add_argument("--steps", type=int, default=8, help="vector steps per timed block")
+    p.add_argument("--repeats", type=int, default=7)
+    p.add_argument("--config", default="nominal", help="environment variant or YAML path")
+    p.add_argument("--seed", type=int, default=0)
+    args = p.parse_args(argv)
+    n = args.num_envs
+
+    native = TMReleaseVectorEnv(num_envs=n, config=args.config)
+    sync = gym.make_vec("tmgym/TMRelease-v0", num_envs=n, vectorization_mode="sync",
+                        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, config=args.config)
+    sb3 = TMReleaseSB3VecEnv(num_envs=n, config=args.config)
+    k = native.single_action_space.shape[0]
+    rng = np.random.default_rng(args.seed)
+    for env in (native, sync):
+        env.reset(seed=args.seed)
+    sb3.seed(args.seed)
+    sb3.reset()
+    warm = rng.uniform(-1, 1, (2, n, k))
+    _time_steps(native.step, warm)  # compile and warm caches
+    _time_steps(sync.step, warm)
+    _time_steps(sb3.step, warm.astype(np.float32))
+
+    rates: dict[str, list[float]] = {"native": [], "sync": [], "sb3": [], "simulate_batch": []}
+    ratios = []
+    for _ in range(args.repeats):
+        actions = rng.uniform(-1, 1, (args.steps, n, k))
+        t_native = _time_steps(native.step, actions)
+        releases = native.last_outcome[1].info  # the last block's releases, for the bare simulator
+        t_sync = _time_steps(sync.step, actions)
+        t_sb3 = _time_steps(sb3.step, actions.astype(np.float32))
+        t0 = time.perf_counter()
+        for _ in range(args.steps):
+            simulate_batch(native.body, releases["release_position_m"], releases["release_velocity_mps"],
+                           restitution=releases["restitution"])
+        t_sim = time.perf_counter() - t0
+        total = args.steps * n
+        rates["native"].append(total / t_native)
+        rates["sync"].append(total / t_sync)
+        rates["sb3"].append(total / t_sb3)
+        rates["simulate_batch"].append(total / t_sim)
+        ratios.append(t_sync / t_native)
+
+    med = {key: statistics.median(v) for key, v in rates.items()}
+    print(f"tmgym/TMRelease-v0 ({args.config}), N = {n}, {args.steps} vector steps x {args.repeats} repeats, "
+          f"random actions, SAME_STEP autoreset")
+    print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
+          f"TMGYM_NUM_THREADS={os.environ.get('TMGYM_NUM_THREADS', 'all')}")
+    print(f"{'':34s}{'median steps/s':>16s}{'min':>10s}{'max':>10s}")
+    for key, label in (("native", "native TMReleaseVectorEnv"), ("sb3", "TMReleaseSB3VecEnv"),
+                       ("sync", "gymnasium SyncVectorEnv"), ("simulate_batch", "bare simulate_batch (floor)")):
+        v = rates[key]
+        print(f"{label:34s}{med[key]:16.0f}{min(v):10.0f}{max(v):10.0f}")
+    print(f"native / SyncVectorEnv: median of per-repeat ratios {statistics.median(ratios):.1f}x "
+          f"(range {min(ratios):.1f}-{max(ratios):.1f}x)")
+    print(f"env overhead over the bare simulator: {100 * (med['simulate_batch'] / med['native'] - 1):.0f} %")
+
+
+if __name__ == "__main__":
+    main()
