@@ -55,7 +55,7 @@ class Sizes:
     opt_runs: int = 100
     opt_speeds: int = 29
     opt_boot: int = 300
-    castalia_runs: int = 200
+    castalia_runs: int = 120
     castalia_candidates: int = 400
     arrangements: int = 48
     e_ball_points: int = 41
@@ -157,6 +157,11 @@ def _boot_ratio(a: np.ndarray, b: np.ndarray, stat, n_boot: int, rng) -> tuple[f
     rs = [stat(rng.choice(a, a.size)) / stat(rng.choice(b, b.size)) for _ in range(n_boot)]
     lo, hi = np.percentile(rs, [5, 95])
     return float(r), float(lo), float(hi)
+
+
+def _unwrap(lon: np.ndarray, center: float) -> np.ndarray:
+    """Longitudes (deg) shifted by whole turns to lie within 180 deg of ``center`` (no jump at +-180)."""
+    return center + (np.asarray(lon) - center + 180.0) % 360.0 - 180.0
 
 
 def _rms_spread(points: np.ndarray) -> float:
@@ -517,58 +522,81 @@ def _fig5_castalia(rep: Report, polyhedron_cls) -> None:
     body = polyhedron_cls.from_file(str(CASTALIA), unit="km", density=3000.0, rotation_period=19 * HOUR,
                                     mean_radius=265.0)
     e = 0.1
-    # Candidate sites in one region; roughness = spread of the surface normals within ~30 m.
-    lat0, lon0 = 20.0, 60.0
+    # Candidate sites in one region of the surface; per site, the spread of the surface normals within
+    # 30 m (roughness) and the sign of the local curvature (convexity > 0 on a crest).
+    lat0, lon0 = 0.0, 90.0
     rng = np.random.default_rng(55)
-    cand_lat = lat0 + rng.uniform(-20, 20, s.castalia_candidates)
-    cand_lon = lon0 + rng.uniform(-25, 25, s.castalia_candidates)
+    cand_lat = lat0 + rng.uniform(-30, 30, s.castalia_candidates)
+    cand_lon = lon0 + rng.uniform(-30, 30, s.castalia_candidates)
     sp = site_properties(body, cand_lat, cand_lon)
-    rough = _roughness(body, sp.point, sp.normal)
-    smooth_i = int(np.argmin(rough))
-    ridge_i = int(np.argmax(rough))
-    sites = {"smooth": (float(cand_lat[smooth_i]), float(cand_lon[smooth_i])),
-             "ridge": (float(cand_lat[ridge_i]), float(cand_lon[ridge_i]))}
-    runs = {k: run_site(body, v, e, s.castalia_runs, 90 + i) for i, (k, v) in enumerate(sites.items())}
+    rough, convex = _roughness(body, sp.point, sp.normal)
+    usable = sp.slope_deg < 20.0
+    smooth_i = int(np.flatnonzero(usable)[np.argmin(rough[usable])])
+    crest = usable & (convex > 0)
+    ridge_i = int(np.flatnonzero(crest)[np.argmax(rough[crest])]) if crest.any() else int(np.argmax(rough))
+    picks = {"smooth": smooth_i, "ridge": ridge_i}
+    sites = {k: (float(cand_lat[i]), float(cand_lon[i])) for k, i in picks.items()}
+    runs = {k: run_site(body, sites[k], e, s.castalia_runs, 90 + j) for j, k in enumerate(picks)}
     fig, ax = plt.subplots(1, 2, figsize=(11, 4.2))
     for a, (k, r) in zip(ax, runs.items()):
-        a.plot(r.rest_lon, r.rest_lat, "+" if k == "smooth" else "*", color="tab:green" if k == "smooth" else "tab:purple",
-               ms=5, alpha=0.6, label="rest points")
-        a.plot(r.first_lon, r.first_lat, "s" if k == "smooth" else "x", color="k", ms=4, mfc="none", label="first impacts")
+        smooth = k == "smooth"
+        i = picks[k]
+        c = sites[k][1]
+        a.plot(_unwrap(r.rest_lon, c), r.rest_lat, "+" if smooth else "*",
+               color="tab:green" if smooth else "tab:purple", ms=5, alpha=0.6, label="rest points")
+        a.plot(_unwrap(r.first_lon, c), r.first_lat, "s" if smooth else "x", color="k", ms=4, mfc="none",
+               label="first impacts")
         a.set(xlabel="longitude (deg)", ylabel="latitude (deg)",
-              title=f"{k} site {tuple(round(x, 1) for x in sites[k])}, normal spread {rough[smooth_i if k == 'smooth' else ridge_i]:.1f}°")
+              title=f"{k} site ({sites[k][0]:.1f}, {sites[k][1]:.1f}): normals vary {rough[i]:.1f}° within 30 m, "
+                    f"slope {sp.slope_deg[i]:.0f}°")
+        a.title.set_fontsize(9)
         a.grid(alpha=0.3)
         a.legend(fontsize=7)
-    fig.suptitle(f"Fig. 5: Castalia scaled to R0 = 265 m, e = {e}")
+    fig.suptitle(f"Fig. 5: Castalia scaled to R0 = 265 m (3 g/cm³, 19 h), e = {e}")
     name = rep.save(fig, "fig05_castalia.png")
     sm, ri = runs["smooth"], runs["ridge"]
-    ratio = ri.spread / sm.spread
+    ratio = float(np.median(ri.travel) / np.median(sm.travel))
+    spread_ratio = ri.spread / sm.spread
     rep.numbers["fig5"] = {"sites": sites, "roughness_deg": [float(rough[smooth_i]), float(rough[ridge_i])],
+                           "convexity": [float(convex[smooth_i]), float(convex[ridge_i])],
+                           "slope_deg": [float(sp.slope_deg[smooth_i]), float(sp.slope_deg[ridge_i])],
+                           "smooth_travel_m": float(np.median(sm.travel)), "ridge_travel_m": float(np.median(ri.travel)),
                            "smooth_spread_m": sm.spread, "ridge_spread_m": ri.spread,
-                           "smooth_travel_m": float(np.median(sm.travel)), "ridge_travel_m": float(np.median(ri.travel))}
+                           "settled": [sm.n_settled, ri.n_settled], "runs": s.castalia_runs}
     rep.sections.append(
         f"## Fig. 5 — two sites on the scaled Castalia model\n\n![Fig. 5]({name})\n\n"
-        f"Among {s.castalia_candidates} candidate sites within ±20° lat / ±25° lon of ({lat0}, {lon0}) the smoothest "
-        f"and the roughest (largest RMS angle between the site normal and the normals within 30 m) were taken. "
-        f"{s.castalia_runs} releases each, e = {e}. Rest-point spread: smooth {sm.spread:.1f} m, ridge "
-        f"{ri.spread:.1f} m; median travel {np.median(sm.travel):.1f} m vs {np.median(ri.travel):.1f} m.\n")
-    rep.claims.append(Claim("Fig. 5: a ridge disperses the rebounding markers more than a smooth site nearby",
-                            "ridge site more dispersed", f"spread ridge/smooth = {ratio:.2f}",
-                            "agrees" if ratio > 1.2 else ("partly" if ratio > 1.0 else "differs")))
+        f"Castalia (Hudson & Ostro 1994 radar model, 4092 faces) scaled to a mean radius of 265 m, 3 g/cm³, 19 h, "
+        f"exact polyhedron gravity. Among {s.castalia_candidates} candidate sites within ±30° of (lat, lon) = "
+        f"({lat0:g}, {lon0:g}) with slopes under 20°, the smoothest (least variation of the surface normal within "
+        f"30 m) and the roughest convex one (a crest) were taken. {s.castalia_runs} releases each, e = {e}. "
+        f"Median travel from first impact: smooth {np.median(sm.travel):.1f} m, ridge {np.median(ri.travel):.1f} m; "
+        f"spread of the displacements: {sm.spread:.1f} m vs {ri.spread:.1f} m; settled "
+        f"{sm.n_settled}/{s.castalia_runs} and {ri.n_settled}/{s.castalia_runs}.\n")
+    rep.claims.append(Claim("Fig. 5: a ridge through the impact site disperses the rebounding markers more than a "
+                            "smoother site nearby", "ridge site more dispersed",
+                            f"ridge/smooth: median travel {ratio:.2f}, displacement spread {spread_ratio:.2f}",
+                            "agrees" if min(ratio, spread_ratio) > 1.2 else
+                            ("partly" if max(ratio, spread_ratio) > 1.2 else "differs"),
+                            "our sites are picked by a roughness measure; the paper's exact sites are not given"))
 
 
-def _roughness(body: Body, points: np.ndarray, normals: np.ndarray, radius: float = 30.0) -> np.ndarray:
-    """RMS angle (deg) between each site's normal and the surface normals within ``radius`` m of it."""
-    probe_lat, probe_lon = fibonacci_sites(body, 4000)
-    probe = site_properties(body, probe_lat, probe_lon)
-    out = np.empty(points.shape[0])
+def _roughness(body: Body, points: np.ndarray, normals: np.ndarray, radius: float = 30.0):
+    """Per site: RMS angle (deg) between its normal and the surface normals within ``radius`` m, and the
+    mean (n_j - n_i).(p_j - p_i)/|p_j - p_i|^2 over those neighbours (1/m; > 0 convex, < 0 concave)."""
+    probe_lat, probe_lon = fibonacci_sites(body, 6000)
+    probe_p, probe_n = body.surface_point(probe_lat, probe_lon)
+    rough = np.zeros(points.shape[0])
+    convex = np.zeros(points.shape[0])
     for i, (p, n) in enumerate(zip(points, normals)):
-        near = np.linalg.norm(probe.point - p, axis=1) < radius
+        d = probe_p - p
+        dist2 = np.einsum("ij,ij->i", d, d)
+        near = (dist2 < radius**2) & (dist2 > 1e-6)
         if not near.any():
-            out[i] = 0.0
             continue
-        cosang = np.clip(probe.normal[near] @ n, -1, 1)
-        out[i] = float(np.degrees(np.sqrt(np.mean(np.arccos(cosang) ** 2))))
-    return out
+        cosang = np.clip(probe_n[near] @ n, -1, 1)
+        rough[i] = float(np.degrees(np.sqrt(np.mean(np.arccos(cosang) ** 2))))
+        convex[i] = float(np.mean(np.einsum("ij,ij->i", probe_n[near] - n, d[near]) / dist2[near]))
+    return rough, convex
 
 
 # --------------------------------------------------------------------------------------------------
@@ -718,9 +746,13 @@ def fig12(rep: Report) -> None:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
     name = rep.save(fig, "fig12_eT_vs_ebag.png")
-    rep.numbers["fig12"] = {"e_bag": e_bag.tolist(), "median": data}
+    # How close is e_T to the product e_bag * e_T(e_bag = 1)?
+    dev = {n: float(np.max(np.abs(np.array(v) - e_bag * v[-1]))) for n, v in data.items()}
+    rep.numbers["fig12"] = {"e_bag": e_bag.tolist(), "median": data, "max_dev_from_product": dev}
     rep.sections.append(f"![Fig. 12]({name})\n\nFig. 12: e_T rises with the bag's own restitution for every "
-                        f"n; the empty bag (n = 0) is the line e_T = e_bag.\n")
+                        f"n; the empty bag (n = 0) is the line e_T = e_bag. With equal bag and ball masses e_T is "
+                        f"close to the product e_bag · e_T(e_bag = 1): the largest difference is "
+                        + ", ".join(f"{dev[n]:.3f} (n = {n})" for n in data) + ".\n")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -731,7 +763,7 @@ def droptest(rep: Report) -> None:
     rng = np.random.default_rng(14)
     v_in, e_true, t_c = -0.30, 0.5 / 30.0, 3.0
     t = np.arange(0.0, 8.0, 1 / 30)
-    x = 0.9 + np.where(t < t_c, v_in * (t - t_c), -e_true * v_in * (t - t_c)) + rng.normal(0, 1e-3, t.size)
+    x = np.where(t < t_c, v_in * (t - t_c), -e_true * v_in * (t - t_c)) + rng.normal(0, 1e-3, t.size)
     bad = rng.choice(t.size, 6, replace=False)
     x[bad] += rng.choice([-1, 1], 6) * rng.uniform(0.03, 0.1, 6)
     est = estimate_restitution(t, x)
