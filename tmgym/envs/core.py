@@ -164,19 +164,20 @@ class ReleaseCore:
         params = self.scaling.to_release(a)
         pos0, vel0 = release_state(params, s.point, s.normal, s.east, s.north)
 
-        blocked = self.body.surface_function(pos0) <= 0.0  # the commanded point itself is inside
-        rows = np.flatnonzero(~blocked)
-        noise = np.zeros((n, 6))
-        noise[rows] = self._draw_noise(rngs, rows)
+        # which commanded points, and which dispersed ones, lie inside the body (one evaluation)
+        rows = np.arange(n)
+        noise = self._draw_noise(rngs, rows)
         pos = pos0 + self._enu_to_body(noise[:, :3], s)
-        if self.config.noise.enabled:
-            for _ in range(_MAX_NOISE_REDRAWS):  # a dispersed point inside the body is drawn again
-                bad = np.flatnonzero(~blocked & (self.body.surface_function(pos) <= 0.0))
-                if bad.size == 0:
-                    break
-                noise[bad] = self._draw_noise(rngs, bad)
-                pos[bad] = pos0[bad] + self._enu_to_body(noise[bad, :3], s.take(bad))
-            blocked |= self.body.surface_function(pos) <= 0.0
+        inside = self.body.surface_function(np.concatenate([pos0, pos])) <= 0.0
+        blocked = inside[:n]
+        bad = np.flatnonzero(~blocked & inside[n:])
+        for _ in range(_MAX_NOISE_REDRAWS if self.config.noise.enabled else 0):
+            if bad.size == 0:
+                break  # a dispersed point inside the body is drawn again, from the same stream
+            noise[bad] = self._draw_noise(rngs, bad)
+            pos[bad] = pos0[bad] + self._enu_to_body(noise[bad, :3], s.take(bad))
+            bad = bad[self.body.surface_function(pos[bad]) <= 0.0]
+        blocked[bad] = True
         vel = vel0 + self._enu_to_body(noise[:, 3:], s)
         valid = ~blocked
 
@@ -212,8 +213,8 @@ class ReleaseCore:
             d = surface_distance(self.body, np.concatenate([rest[settled], first_impact[settled]]),
                                  np.concatenate([s.point[settled], rest[settled]]))
             miss[settled], travel[settled] = d[:m], d[m:]
-        fi_lat, fi_lon = _lat_lon(first_impact)
-        rest_lat, rest_lon = _lat_lon(rest)
+        lat, lon = _lat_lon(np.concatenate([first_impact, rest]))
+        fi_lat, fi_lon, rest_lat, rest_lon = lat[:n], lon[:n], lat[n:], lon[n:]
         rew, time_cost, miss_cost = reward(status, settling, miss, self.config.reward)
 
         info = {

@@ -131,8 +131,7 @@ class TMReleaseVectorEnv(VectorEnv):
             self._pending_reset[:] = True
             return self._obs.copy(), rewards, terminated, truncated, _with_masks(outcome.info, n)
         final_obs = np.empty(n, dtype=object)
-        for i in range(n):
-            final_obs[i] = self._obs[i].copy()
+        final_obs[:] = list(self._obs)  # rows of the finished batch, which is never handed out itself
         self._episodes = self.core.new_episodes(self._rngs)
         self._obs = self.core.observe(self._episodes)
         info = {"final_obs": final_obs, "_final_obs": np.ones(n, dtype=np.bool_),
