@@ -24,7 +24,10 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 import tmgym  # noqa: F401  (registers the env)
+from tmgym.analytic import optimal_release_speed
 from tmgym.envs import TMReleaseSB3VecEnv, TMReleaseVectorEnv
+from tmgym.envs.observation import decode
+from tmgym.envs.release import action_for_release
 from tmgym.sim import simulate_batch
 
 
@@ -35,6 +38,32 @@ def _time_steps(step, actions: np.ndarray) -> float:
     return time.perf_counter() - t0
 
 
+def _analytic_actions(obs: np.ndarray, config) -> np.ndarray:
+    """Straight down at eq. (11)'s speed with each site's normal gravity (the paper's optimum)."""
+    o = decode(obs)
+    h = config.release.altitude_m[0]
+    v = optimal_release_speed(h, o["normal_gravity_mps2"], o["restitution"])
+    return action_for_release(v, config=config, clip=True)
+
+
+def _time_policy(env, obs: np.ndarray, config, steps: int, dtype=np.float64) -> tuple[float, np.ndarray]:
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        out = env.step(_analytic_actions(obs, config).astype(dtype))
+        obs = out[0]
+    return time.perf_counter() - t0, obs
+
+
+class _SB3Step:
+    """SB3's step() returns 4 values; give the policy loop the observation first, like the others."""
+
+    def __init__(self, venv):
+        self.venv = venv
+
+    def step(self, actions):
+        return self.venv.step(actions)
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--num-envs", type=int, default=64)
@@ -42,6 +71,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--repeats", type=int, default=7)
     p.add_argument("--config", default="nominal", help="environment variant or YAML path")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--policy", choices=["random", "analytic"], default="random",
+                   help="random actions in [-1, 1] (early training) or eq. (11)'s optimum per site")
     args = p.parse_args(argv)
     n = args.num_envs
 
@@ -62,16 +93,26 @@ def main(argv: list[str] | None = None) -> None:
 
     rates: dict[str, list[float]] = {"native": [], "sync": [], "sb3": [], "simulate_batch": []}
     ratios = []
-    for _ in range(args.repeats):
-        actions = rng.uniform(-1, 1, (args.steps, n, k))
-        t_native = _time_steps(native.step, actions)
-        releases = native.last_outcome[1].info  # the last block's releases, for the bare simulator
-        t_sync = _time_steps(sync.step, actions)
-        t_sb3 = _time_steps(sb3.step, actions.astype(np.float32))
+    cfg = native.config
+    for r in range(args.repeats):
+        seed = args.seed + 1000 * (r + 1)
+        if args.policy == "random":
+            actions = rng.uniform(-1, 1, (args.steps, n, k))
+            t_native = _time_steps(native.step, actions)
+            releases = native.last_outcome[1].info  # the last block's releases, for the bare simulator
+            t_sync = _time_steps(sync.step, actions)
+            t_sb3 = _time_steps(sb3.step, actions.astype(np.float32))
+        else:  # the same episodes in all three: reset each with the same seed
+            t_native, _ = _time_policy(native, native.reset(seed=seed)[0], cfg, args.steps)
+            releases = native.last_outcome[1].info
+            t_sync, _ = _time_policy(sync, sync.reset(seed=seed)[0], cfg, args.steps)
+            sb3.seed(seed)
+            t_sb3, _ = _time_policy(_SB3Step(sb3), sb3.reset(), cfg, args.steps, np.float32)
         t0 = time.perf_counter()
         for _ in range(args.steps):
             simulate_batch(native.body, releases["release_position_m"], releases["release_velocity_mps"],
-                           restitution=releases["restitution"])
+                           restitution=releases["restitution"], friction=cfg.friction,
+                           scale_height=cfg.scale_height, max_time=cfg.max_time)
         t_sim = time.perf_counter() - t0
         total = args.steps * n
         rates["native"].append(total / t_native)
@@ -82,7 +123,7 @@ def main(argv: list[str] | None = None) -> None:
 
     med = {key: statistics.median(v) for key, v in rates.items()}
     print(f"tmgym/TMRelease-v0 ({args.config}), N = {n}, {args.steps} vector steps x {args.repeats} repeats, "
-          f"random actions, SAME_STEP autoreset")
+          f"{args.policy} actions, SAME_STEP autoreset")
     print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
           f"TMGYM_NUM_THREADS={os.environ.get('TMGYM_NUM_THREADS', 'all')}")
     print(f"{'':34s}{'median steps/s':>16s}{'min':>10s}{'max':>10s}")
