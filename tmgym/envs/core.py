@@ -33,27 +33,25 @@ RESET_OPTION_KEYS = ("lat_deg", "lon_deg", "restitution")
 @functools.lru_cache(maxsize=8)
 def _cached_body(spec_json: str) -> Body:
     spec = json.loads(spec_json)
-    try:
-        from ..bodies import load_body
-    except ImportError:  # TODO(envs): drop once tmgym.bodies.registry lands
-        if spec == "nominal":
-            from ..bodies import Ellipsoid
+    if spec == "nominal":
+        from ..bodies import Ellipsoid
 
-            return Ellipsoid.nominal()
-        raise
-    if isinstance(spec, str) and spec.endswith((".yaml", ".yml")):
-        spec = str(resolve_path(spec))
+        return Ellipsoid.nominal()
+    from ..bodies import load_body
+
+    if isinstance(spec, str):  # a body YAML, e.g. configs/bodies/castalia.yaml
+        return load_body(str(resolve_path(spec)))
+    if isinstance(spec.get("path"), str):  # a shape file, from the working directory or the project root
+        spec = {**spec, "path": str(resolve_path(spec["path"]))}
     return load_body(spec)
 
 
 def make_body(spec: "str | dict[str, Any] | Body") -> Body:
-    """The Body of a config's ``body`` entry (bodies are shared between envs with the same spec)."""
+    """The Body of a config's ``body`` entry: ``"nominal"`` (the paper's ellipsoid), a spec dict or a
+    body YAML for :func:`tmgym.bodies.load_body`, or a Body. Bodies built from the same spec are shared."""
     if isinstance(spec, Body):
         return spec
-    try:
-        return _cached_body(json.dumps(spec, sort_keys=True))
-    except (TypeError, KeyError) as exc:
-        raise ValueError(f"body: invalid body spec {spec!r}: {exc}") from exc
+    return _cached_body(json.dumps(spec, sort_keys=True))
 
 
 @dataclass(frozen=True)
