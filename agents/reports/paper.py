@@ -337,7 +337,8 @@ def fig4(rep: Report) -> None:
             f"e={e}: travel ratio " + " → ".join(f"{x:.2f}" for x in tr) + ", trailing travel "
             + " → ".join(f"{x:.1f}" for x in tt) + " m" for e, tr, tt in growth),
         "agrees" if all(grows) else ("partly" if any(grows) else "differs"),
-        "" if all(grows) else "where the ratio does not grow (e = 0.1 here): at e = 0.1 the hops after the first are short (about a minute), so the "
+        "" if all(grows) else ", ".join(f"e = {g[0]}" for g, ok in zip(growth, grows) if not ok)
+        + ": the hops after the first are short (about a minute), so the "
         "Coriolis turn (∝ ω × flight time) stays small while the lower effective gravity lengthens the hops at "
         "both sites: both travel further and the ratio does not grow"))
 
@@ -351,6 +352,23 @@ OPT_SITES = {"long end (0, 0)": (0.0, 0.0), "waist (0, 90)": (0.0, 90.0), "pole 
              "south (-60, 120)": (-60.0, 120.0)}
 
 
+def _scan(body: Body, site, e: float, factors: np.ndarray, runs: int, seed: int, dispersion: bool = True):
+    """Mean-settling-time scan over release speed at one site with common random numbers (the same
+    dispersion draws at every speed). Returns the site's g_n, V*, the speeds (K,), times (K, runs), status."""
+    rng = np.random.default_rng(seed)
+    sp = site_properties(body, site[0], site[1])
+    g = float(sp.normal_gravity[0])
+    v_star = float(analytic.optimal_release_speed(H, g, e))
+    scale = 1.0 if dispersion else 0.0
+    dp = rng.normal(0.0, POS_SD, (runs, 3)) * scale
+    dv = rng.normal(0.0, VEL_SD, (runs, 3)) * scale
+    speeds = v_star * factors
+    pos = np.tile(sp.point[0] + H * sp.normal[0] + dp, (speeds.size, 1))
+    vel = -np.repeat(speeds, runs)[:, None] * sp.normal[0] + np.tile(dv, (speeds.size, 1))
+    b = simulate_batch(body, pos, vel, restitution=e)
+    return g, v_star, speeds, b.settling_time.reshape(speeds.size, runs), b.status_code
+
+
 def optimum(rep: Report) -> None:
     s = rep.sizes
     body = Ellipsoid.nominal()
@@ -359,18 +377,7 @@ def optimum(rep: Report) -> None:
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, e in zip(axes, (0.1, 0.5)):
         for k, (label, site) in enumerate(OPT_SITES.items()):
-            rng = np.random.default_rng(700 + k)
-            sp = site_properties(body, site[0], site[1])
-            g = float(sp.normal_gravity[0])
-            v_star = float(analytic.optimal_release_speed(H, g, e))
-            dp = rng.normal(0.0, POS_SD, (s.opt_runs, 3))
-            dv = rng.normal(0.0, VEL_SD, (s.opt_runs, 3))
-            speeds = v_star * factors
-            # Common random numbers: the same dispersion draws at every speed.
-            pos = np.tile(sp.point[0] + H * sp.normal[0] + dp, (speeds.size, 1))
-            vel = (-np.repeat(speeds, s.opt_runs)[:, None] * sp.normal[0] + np.tile(dv, (speeds.size, 1)))
-            b = simulate_batch(body, pos, vel, restitution=e)
-            t = b.settling_time.reshape(speeds.size, s.opt_runs)
+            g, v_star, speeds, t, status = _scan(body, site, e, factors, s.opt_runs, 700 + k)
             v_num = _curve_minimum(speeds, t)
             boot = []
             brng = np.random.default_rng(800 + k)
@@ -378,8 +385,9 @@ def optimum(rep: Report) -> None:
                 idx = brng.integers(0, s.opt_runs, s.opt_runs)
                 boot.append(_curve_minimum(speeds, t[:, idx]))
             lo, hi = np.nanpercentile(boot, [5, 95]) if s.opt_boot > 1 else (math.nan, math.nan)
-            results.append({"site": label, "e": e, "g": g, "v_analytic": v_star, "v_numerical": v_num,
-                            "v_lo": float(lo), "v_hi": float(hi), "n_unsettled": int((b.status_code != 0).sum()),
+            results.append({"site": label, "lat_lon": site, "e": e, "g": g, "v_analytic": v_star,
+                            "v_numerical": v_num, "v_lo": float(lo), "v_hi": float(hi),
+                            "n_unsettled": int((status != 0).sum()),
                             "t_min_sim": float(np.nanmin(np.nanmean(t, axis=1))),
                             "t_analytic": float(analytic.optimal_settling_time(H, g, e))})
             line, = ax.plot(speeds * 100, np.nanmean(t, axis=1) / 60, "o-", ms=3, label=label)
@@ -393,7 +401,16 @@ def optimum(rep: Report) -> None:
     name = rep.save(fig, "fig_optimum_scan.png")
     worst = max(results, key=lambda r: abs(r["v_numerical"] - r["v_analytic"]))
     worst_d = abs(worst["v_numerical"] - worst["v_analytic"]) * 100
-    rep.numbers["optimum"] = results
+    # Controls at the worst case: what moves its optimum away from eq. (11)?
+    controls = {}
+    if worst_d > 1.0:
+        site, e = worst["lat_lon"], worst["e"]
+        resting = Ellipsoid.from_shape_ratio((2, 1, 1), 265.0, rotation_period=None)
+        for tag, b, disp, runs in (("no dispersion", body, False, 1), ("no spin", resting, True, s.opt_runs),
+                                   ("no spin, no dispersion", resting, False, 1)):
+            _, v_c, sp_c, t_c, _ = _scan(b, site, e, factors, runs, 700, dispersion=disp)
+            controls[tag] = {"v_analytic": v_c, "v_numerical": _curve_minimum(sp_c, t_c)}
+    rep.numbers["optimum"] = {"cases": results, "controls_at_worst": controls}
     lines = ["## The analytic release speed against the simulated optimum\n", f"![scan]({name})\n",
              f"Per site, {s.opt_speeds} release speeds from 0.4 to 1.8 V* with {s.opt_runs} dispersed releases each "
              f"(the same draws at every speed); the numerical optimum is the vertex of a parabola fitted to the "
@@ -406,6 +423,12 @@ def optimum(rep: Report) -> None:
                      f"{(r['v_numerical'] - r['v_analytic']) * 100:+.2f} | {r['t_analytic'] / 60:.1f} | "
                      f"{r['t_min_sim'] / 60:.1f} |")
     lines.append("")
+    control_text = ""
+    if controls:
+        control_text = (f"Controls at the worst case ({worst['site']}, e = {worst['e']}; simulated optimum − eq. (11)): "
+                        + "; ".join(f"{k}: {(c['v_numerical'] - c['v_analytic']) * 100:+.2f} cm/s"
+                                    for k, c in controls.items()) + ".")
+        lines.append(control_text + "\n")
     rep.sections.append("\n".join(lines))
     within = [abs(r["v_numerical"] - r["v_analytic"]) <= 0.01 for r in results]
     rep.claims.append(Claim(
@@ -413,10 +436,12 @@ def optimum(rep: Report) -> None:
         f"{sum(within)}/{len(within)} site/e cases within 1 cm/s; largest difference {worst_d:.2f} cm/s "
         f"({worst['site']}, e = {worst['e']})",
         "agrees" if all(within) else ("partly" if sum(within) >= len(within) / 2 else "differs"),
-        "" if all(within) else
-        "the long ends are highs of the effective potential: rebounds run downhill towards the waist and gain "
-        "energy, the more the faster the release, so settling time rises faster with speed than eq. (10) says "
-        "and the simulated optimum is slower; the flat-surface theory cannot see the slope"))
+        "" if all(within) else (
+            "the tip of a long end is a hill of the effective potential with a 105 m radius of curvature: the 10 m "
+        "release dispersion puts first impacts on slopes, the rebounds run downhill towards the waist and gain "
+        "energy, the more so the faster the release, so the mean settling time rises faster with speed than "
+        "eq. (10) says and its minimum moves to slower releases. " if worst["site"].startswith("long end") else
+            "") + control_text))
 
 
 def _curve_minimum(speeds: np.ndarray, times: np.ndarray) -> float:
@@ -876,6 +901,12 @@ def _write(rep: Report) -> None:
     for c in rep.claims:
         head.append(f"| {c.claim} | {c.paper} | {c.ours} | **{c.verdict}** | {c.note} |")
     head.append("")
+    differ = [c for c in rep.claims if c.verdict != "agrees"]
+    if differ:
+        head.append("### Where we differ, and why\n")
+        for c in differ:
+            head.append(f"- **{c.claim}** ({c.verdict}): {c.note or 'see the section below.'}")
+        head.append("")
     (rep.out / "report.md").write_text("\n".join(head) + "\n" + "\n".join(sections) + "\n")
     summary = {"quick": rep.quick, "sizes": asdict(rep.sizes), "figures": rep.figures, "timings": rep.timings,
                "claims": [asdict(c) for c in rep.claims], "numbers": rep.numbers}
