@@ -876,11 +876,12 @@ def build(out: Path, quick: bool = False, progress: bool = True) -> Report:
     rep = Report(out=out, sizes=Sizes.quick() if quick else Sizes(), quick=quick)
     t_all = time.perf_counter()
     bar = tqdm(STEPS, desc="paper report", unit="step", disable=not progress)
-    for label, step in bar:
-        bar.set_postfix_str(label)
-        t0 = time.perf_counter()
-        step(rep)
-        rep.timings[label] = time.perf_counter() - t0
+    with matplotlib.rc_context({"figure.constrained_layout.use": True}):
+        for label, step in bar:
+            bar.set_postfix_str(label)
+            t0 = time.perf_counter()
+            step(rep)
+            rep.timings[label] = time.perf_counter() - t0
     rep.timings["total_s"] = time.perf_counter() - t_all
     _write(rep)
     return rep
@@ -910,17 +911,20 @@ def _write(rep: Report) -> None:
     (rep.out / "report.md").write_text("\n".join(head) + "\n" + "\n".join(sections) + "\n")
     summary = {"quick": rep.quick, "sizes": asdict(rep.sizes), "figures": rep.figures, "timings": rep.timings,
                "claims": [asdict(c) for c in rep.claims], "numbers": rep.numbers}
-    (rep.out / "summary.json").write_text(json.dumps(summary, indent=1, default=_json_default))
+    (rep.out / "summary.json").write_text(json.dumps(_plain(summary), indent=1, allow_nan=False))
 
 
-def _json_default(o):
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, float) and math.isinf(o):
-        return "inf"
-    raise TypeError(type(o).__name__)
+def _plain(o):
+    """JSON-safe copy: numpy to Python, tuples to lists, non-finite floats to strings."""
+    if isinstance(o, dict):
+        return {str(k): _plain(v) for k, v in o.items()}
+    if isinstance(o, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in (o.tolist() if isinstance(o, np.ndarray) else o)]
+    if isinstance(o, (np.floating, np.integer, np.bool_)):
+        o = o.item()
+    if isinstance(o, float) and not math.isfinite(o):
+        return str(o)
+    return o
 
 
 def main(argv: list[str] | None = None) -> int:
