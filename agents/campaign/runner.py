@@ -1,0 +1,272 @@
+"""The driver: skip written chunks, hand the rest to an executor, write results as they come back.
+
+Executors (all over the same :func:`agents.campaign.worker.run_chunk`):
+
+* ``"ray"`` (default) — Ray tasks, one CPU each, on a local Ray instance started here (all cores
+  of this machine, or ``workers``) or on an existing cluster (``address``). Ray retries a chunk
+  that raises (``max_retries`` = spec.retries, ``retry_exceptions``) and reschedules work lost
+  with a node; the number of tasks in flight is bounded with ``ray.wait``.
+* ``"local"`` — a ``concurrent.futures.ProcessPoolExecutor`` (spawned processes, no Ray); a
+  chunk that raises is resubmitted up to spec.retries times.
+* ``"serial"`` — a plain loop in this process (the benchmark's baseline; debugging).
+
+Results travel back to the driver, which alone writes the dataset (atomic renames), so a cluster
+needs no shared file system and a kill loses only the chunks in flight. A chunk that still fails
+after its retries is reported with its error while the others go on.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import os
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator
+
+import pyarrow as pa
+from tqdm.auto import tqdm
+
+from . import storage
+from .chunks import Chunk, make_chunks, site_coordinates
+from .spec import CampaignSpec, load_spec
+from .worker import CampaignContext, build_body, make_policy_for, run_chunk, set_threads, site_table
+
+EXECUTORS = ("ray", "local", "serial")
+RAY_MISSING = ("Ray is not installed. Install the cluster extra (pip install 'tmgym[cluster]', or "
+               "`make venv`, which installs it), or run without Ray: tmgym-campaign run SPEC --local")
+ChunkFn = Callable[[CampaignContext, Chunk], pa.Table]
+
+
+@dataclass
+class Outcome:
+    """What came back for one chunk: its table, or the error of its last attempt."""
+
+    chunk: Chunk
+    table: pa.Table | None
+    error: str | None = None
+    detail: str | None = None
+    attempts: int = 1
+
+
+@dataclass
+class RunSummary:
+    """The result of one ``run``."""
+
+    name: str
+    output_dir: Path
+    executor: str
+    n_chunks: int
+    skipped: int = 0
+    written: int = 0
+    failures: list[dict[str, Any]] = field(default_factory=list)
+    trajectories: int = 0
+    wall_s: float = 0.0
+    interrupted: bool = False
+
+    @property
+    def complete(self) -> bool:
+        return self.skipped + self.written == self.n_chunks
+
+    @property
+    def trajectories_per_s(self) -> float:
+        return self.trajectories / self.wall_s if self.wall_s > 0 else 0.0
+
+
+def ray_available() -> bool:
+    try:
+        import ray  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _error_text(exc: BaseException) -> tuple[str, str]:
+    cause = getattr(exc, "cause", None)  # ray.exceptions.RayTaskError wraps the chunk's own exception
+    base = cause if isinstance(cause, BaseException) else exc
+    return f"{type(base).__name__}: {base}", "".join(traceback.format_exception(exc))[-4000:]
+
+
+# --- executors ----------------------------------------------------------------------------------
+def _serial(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, **_: Any) -> Iterator[Outcome]:
+    for chunk in chunks:
+        for attempt in range(1, retries + 2):
+            try:
+                yield Outcome(chunk, fn(ctx, chunk), attempts=attempt)
+                break
+            except Exception as exc:  # noqa: BLE001 - reported, the others go on
+                if attempt > retries:
+                    yield Outcome(chunk, None, *_error_text(exc), attempts=attempt)
+
+
+_WORKER_CTX: CampaignContext | None = None
+
+
+def _pool_init(ctx: CampaignContext) -> None:
+    global _WORKER_CTX
+    set_threads(ctx.threads_per_worker)
+    _WORKER_CTX = ctx
+
+
+def _pool_task(fn: ChunkFn, chunk: Chunk) -> pa.Table:
+    assert _WORKER_CTX is not None, "worker not initialised"
+    return fn(_WORKER_CTX, chunk)
+
+
+def _local(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, workers: int | None = None,
+           **_: Any) -> Iterator[Outcome]:
+    n = workers or len(os.sched_getaffinity(0))
+    todo = list(reversed(chunks))
+    attempts: dict[str, int] = {}
+    with cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                                initializer=_pool_init, initargs=(ctx,)) as pool:
+        pending: dict[cf.Future, Chunk] = {}
+        try:
+            while todo or pending:
+                while todo and len(pending) < 2 * n:
+                    c = todo.pop()
+                    attempts[c.key] = attempts.get(c.key, 0) + 1
+                    pending[pool.submit(_pool_task, fn, c)] = c
+                done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                for fut in done:
+                    c = pending.pop(fut)
+                    try:
+                        yield Outcome(c, fut.result(), attempts=attempts[c.key])
+                    except Exception as exc:  # noqa: BLE001
+                        if attempts[c.key] <= retries:
+                            todo.append(c)
+                        else:
+                            yield Outcome(c, None, *_error_text(exc), attempts=attempts[c.key])
+        finally:
+            for fut in pending:
+                fut.cancel()
+
+
+def _ray_task(ctx_holder: list, fn: ChunkFn, chunk: Chunk) -> pa.Table:
+    import ray
+
+    ctx = ray.get(ctx_holder[0])
+    set_threads(ctx.threads_per_worker)
+    return fn(ctx, chunk)
+
+
+def _ray(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, workers: int | None = None,
+         address: str | None = None, **_: Any) -> Iterator[Outcome]:
+    import ray
+
+    started = False
+    if not ray.is_initialized():
+        if address:
+            ray.init(address=address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
+        started = True
+    try:
+        cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        remote = ray.remote(_ray_task).options(num_cpus=ctx.threads_per_worker, max_retries=retries,
+                                               retry_exceptions=True)
+        holder = [ray.put(ctx)]
+        todo = list(reversed(chunks))
+        pending: dict[Any, Chunk] = {}
+        try:
+            while todo or pending:
+                while todo and len(pending) < 2 * cpus:
+                    c = todo.pop()
+                    pending[remote.remote(holder, fn, c)] = c
+                done, _ = ray.wait(list(pending), num_returns=1)
+                for ref in done:
+                    c = pending.pop(ref)
+                    try:
+                        yield Outcome(c, ray.get(ref), attempts=1)
+                    except Exception as exc:  # noqa: BLE001 - RayTaskError after Ray's own retries
+                        yield Outcome(c, None, *_error_text(exc), attempts=retries + 1)
+        finally:
+            for ref in pending:
+                ray.cancel(ref, force=True)
+    finally:
+        if started:
+            ray.shutdown()
+
+
+_RUN = {"serial": _serial, "local": _local, "ray": _ray}
+
+
+# --- the driver ---------------------------------------------------------------------------------
+def build_context(spec: CampaignSpec, threads_per_worker: int = 1) -> CampaignContext:
+    """Build the body once and make every policy once (a bad model fails here, before any chunk runs)."""
+    body = build_body(spec)
+    lat, lon = site_coordinates(spec)
+    env_config = spec.env_config_for(body, lat[0], lon[0], spec.restitution[0])
+    for p in spec.policies:
+        make_policy_for(spec, p.name, env_config)
+    return CampaignContext(spec=spec, body=body, threads_per_worker=threads_per_worker)
+
+
+def run_campaign(spec: "CampaignSpec | str | Path", *, executor: str = "ray", address: str | None = None,
+                 workers: int | None = None, threads_per_worker: int = 1, progress: bool = True,
+                 chunk_fn: ChunkFn = run_chunk, output_dir: "str | Path | None" = None,
+                 max_chunks: int | None = None) -> RunSummary:
+    """Run (or resume) a campaign; see the module docstring.
+
+    ``workers``: processes (``local``) or CPUs of the local Ray instance (default: all cores).
+    ``threads_per_worker``: simulator threads per chunk (and CPUs per Ray task). ``chunk_fn``: the
+    work of one chunk (tests inject failures with it). ``max_chunks``: stop after this many new
+    chunks (a partial run; rerun to go on).
+    """
+    if executor not in EXECUTORS:
+        raise ValueError(f"executor must be one of {list(EXECUTORS)}, got {executor!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ValueError(f"workers must be an integer >= 1, got {workers!r}")
+    if not isinstance(threads_per_worker, int) or threads_per_worker < 1:
+        raise ValueError(f"threads_per_worker must be an integer >= 1, got {threads_per_worker!r}")
+    if executor == "ray" and not ray_available():
+        raise RuntimeError(RAY_MISSING)
+    spec = load_spec(spec, output_dir=str(output_dir) if output_dir is not None else None)
+    root = spec.output_path
+    storage.prepare(root, spec)
+    storage.remove_stale_temporaries(root)
+    chunks = make_chunks(spec)
+    done = storage.written_keys(root)
+    todo = [c for c in chunks if c.key not in done]
+    if max_chunks is not None:
+        todo = todo[:max_chunks]
+    summary = RunSummary(name=spec.name, output_dir=root, executor=executor, n_chunks=len(chunks),
+                         skipped=len(chunks) - len([c for c in chunks if c.key not in done]))
+    record: dict[str, Any] = {"started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "executor": executor,
+                              "address": address, "code_version": storage.code_version(), "skipped": summary.skipped}
+    t0 = time.perf_counter()
+    if todo:
+        ctx = build_context(spec, threads_per_worker)
+        if not (root / storage.SITES).exists():
+            lat, lon = site_coordinates(spec)
+            storage.write_sites(root, site_table(ctx.body, lat, lon))
+        bar = tqdm(total=len(chunks), initial=summary.skipped, unit="chunk", desc=spec.name, disable=not progress,
+                   dynamic_ncols=True, smoothing=0.05)
+        t_start = time.perf_counter()
+        try:
+            for out in _RUN[executor](ctx, todo, spec.retries, chunk_fn, workers=workers, address=address):
+                if out.table is not None:
+                    storage.write_chunk(root, out.chunk, out.table)
+                    summary.written += 1
+                    summary.trajectories += out.chunk.n_releases
+                else:
+                    summary.failures.append({"chunk": out.chunk.key, "error": out.error, "attempts": out.attempts,
+                                             "traceback": out.detail, **out.chunk.as_dict()})
+                    bar.write(f"chunk {out.chunk.key} failed after {out.attempts} attempts: {out.error}")
+                bar.update(1)
+                rate = summary.trajectories / max(time.perf_counter() - t_start, 1e-9)
+                bar.set_postfix_str(f"{rate:,.0f} traj/s" + (f", {len(summary.failures)} failed"
+                                                             if summary.failures else ""), refresh=False)
+        except KeyboardInterrupt:
+            summary.interrupted = True
+        finally:
+            bar.close()
+    summary.wall_s = time.perf_counter() - t0
+    storage.write_failures(root, summary.failures)
+    record.update(finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"), written=summary.written,
+                  failed=len(summary.failures), trajectories=summary.trajectories, wall_s=round(summary.wall_s, 3),
+                  interrupted=summary.interrupted)
+    storage.append_run_log(root, record)
+    return summary

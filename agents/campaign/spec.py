@@ -1,0 +1,383 @@
+"""The campaign spec: one YAML file in ``configs/campaigns/``, validated on load into typed objects.
+
+Every key below is spelled the same in YAML, in Python (``CampaignSpec`` fields) and on the
+command line (``--output-dir`` overrides ``output_dir``). Everything that can be checked is
+checked here, before anything runs: an unknown policy, a shape file that is not there, a
+negative or zero count, an unknown environment key all raise :class:`SpecError` naming the key
+and the allowed values.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from functools import cached_property
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from tmgym.envs.config import PROJECT_ROOT, resolve_path
+
+#: Policies every campaign knows by name (see agents.policies.make_policy); anything else is a model path.
+BUILTIN_POLICIES = ("analytic", "nominal", "oracle")
+#: Environment keys that the campaign itself sets for every chunk.
+CAMPAIGN_OWNED_ENV_KEYS = ("body", "sites", "split", "restitution")
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+
+
+class SpecError(ValueError):
+    """A campaign spec that cannot run; the message names the key and what it allows."""
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+# --- bodies -------------------------------------------------------------------------------------
+class EllipsoidBody(_Strict):
+    """A homogeneous triaxial ellipsoid (semi-axes in m, a >= b >= c)."""
+
+    kind: Literal["ellipsoid"] = "ellipsoid"
+    semi_axes: tuple[float, float, float]
+    density: float = Field(3000.0, gt=0.0, description="kg/m^3")
+    rotation_period: float | None = Field(68400.0, gt=0.0, description="s; null for a body at rest")
+
+    @field_validator("semi_axes")
+    @classmethod
+    def _ordered(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
+        if not (v[0] >= v[1] >= v[2] > 0.0):
+            raise ValueError(f"semi_axes must satisfy a >= b >= c > 0 (m), got {list(v)}")
+        return v
+
+
+class PolyhedronBody(_Strict):
+    """A real shape model read with ``Polyhedron.from_file`` (path relative to the working directory
+    or the project root, e.g. ``../shared/shapes/castalia.obj``)."""
+
+    kind: Literal["polyhedron"] = "polyhedron"
+    path: str
+    unit: Literal["km", "m"] = "km"
+    density: float = Field(3000.0, gt=0.0, description="kg/m^3")
+    rotation_period: float | None = Field(68400.0, gt=0.0, description="s; null for a body at rest")
+    mean_radius: float | None = Field(None, gt=0.0, description="m; scale to this volume-equivalent radius")
+    field: Literal["grid", "direct"] = Field(
+        "grid", description="gravity: precomputed near-body grid (cached on disk) or the direct sum")
+
+    @field_validator("path")
+    @classmethod
+    def _exists(cls, v: str) -> str:
+        p = resolve_path(v)
+        if not p.is_file():
+            raise ValueError(f"shape file {v!r} does not exist (looked at {str(p)!r}); real shape models are not "
+                             f"in the repository, see README 'Shape models'")
+        return v
+
+    @property
+    def resolved_path(self) -> Path:
+        return resolve_path(self.path).resolve()
+
+
+BodySpec = Annotated[Union[EllipsoidBody, PolyhedronBody], Field(discriminator="kind")]
+
+
+# --- sites --------------------------------------------------------------------------------------
+class LatticeSites(_Strict):
+    """A Fibonacci lattice of ``n_sites`` directions over the whole surface (site id = lattice index)."""
+
+    kind: Literal["lattice"] = "lattice"
+    n_sites: int = Field(ge=1, le=1_000_000)
+
+
+class GridSites(_Strict):
+    """A latitude/longitude grid of cell centres, ``n_lat`` x ``n_lon`` (site id = row-major index)."""
+
+    kind: Literal["grid"] = "grid"
+    n_lat: int = Field(ge=1, le=10_000)
+    n_lon: int = Field(ge=1, le=10_000)
+
+
+class ListSites(_Strict):
+    """An explicit list of [lat_deg, lon_deg] sites (site id = position in the list)."""
+
+    kind: Literal["list"] = "list"
+    sites: list[tuple[float, float]] = Field(min_length=1)
+
+    @field_validator("sites")
+    @classmethod
+    def _ranges(cls, sites: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        for i, (lat, lon) in enumerate(sites):
+            if not -90.0 <= lat <= 90.0:
+                raise ValueError(f"sites[{i}] latitude must lie in [-90, 90] deg, got {lat}")
+            if not -360.0 <= lon <= 360.0:
+                raise ValueError(f"sites[{i}] longitude must lie in [-360, 360] deg, got {lon}")
+        return sites
+
+
+SiteSpec = Annotated[Union[LatticeSites, GridSites, ListSites], Field(discriminator="kind")]
+
+
+# --- policies -----------------------------------------------------------------------------------
+class PolicySpec(_Strict):
+    """A policy of the campaign: ``spec`` is analytic | nominal | oracle | a path to a PPO model.zip;
+    ``name`` (default: the spec's) names its partition of the dataset."""
+
+    name: str
+    spec: str
+
+    @model_validator(mode="before")
+    @classmethod
+    def _shorthand(cls, v: Any) -> Any:
+        if isinstance(v, str):
+            return {"name": v if v in BUILTIN_POLICIES else Path(v).parent.name or Path(v).stem, "spec": v}
+        if isinstance(v, dict) and "spec" in v and "name" not in v:
+            s = str(v["spec"])
+            return {**v, "name": s if s in BUILTIN_POLICIES else Path(s).parent.name or Path(s).stem}
+        return v
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not _NAME.match(v):
+            raise ValueError(f"policy name {v!r} must match {_NAME.pattern} (it names a dataset folder)")
+        return v
+
+    @field_validator("spec")
+    @classmethod
+    def _known(cls, v: str) -> str:
+        if v in BUILTIN_POLICIES:
+            return v
+        p = resolve_path(v)
+        if p.is_dir():
+            p = p / "model.zip"
+        elif not v.endswith(".zip"):
+            raise ValueError(f"unknown policy {v!r}: allowed are {list(BUILTIN_POLICIES)} or the path of a saved "
+                             f"PPO model (.zip, or a run folder holding model.zip)")
+        if not p.is_file():
+            raise ValueError(f"policy model file {v!r} does not exist (looked at {str(p)!r})")
+        return v
+
+    @property
+    def is_model(self) -> bool:
+        return self.spec not in BUILTIN_POLICIES
+
+    @property
+    def model_file(self) -> Path | None:
+        """The saved model's .zip (None for a built-in policy)."""
+        if not self.is_model:
+            return None
+        p = resolve_path(self.spec).resolve()
+        return p / "model.zip" if p.is_dir() else p
+
+    @property
+    def resolved_spec(self) -> str:
+        """What ``make_policy`` takes: the name, or the model's absolute path."""
+        return str(self.model_file) if self.is_model else self.spec
+
+
+# --- the campaign -------------------------------------------------------------------------------
+class CampaignSpec(_Strict):
+    """Body x sites x policies x restitutions x releases, cut into chunks of ``chunk_size`` releases."""
+
+    name: str
+    description: str = ""
+    body: Union[Literal["nominal"], BodySpec] = "nominal"
+    env_config: str = Field("nominal", description="base environment variant (configs/envs) or YAML path")
+    env: dict[str, Any] = Field(default_factory=dict, description="overrides of environment keys (noise, ...)")
+    sites: SiteSpec
+    policies: list[PolicySpec] = Field(min_length=1)
+    restitution: list[float] = Field(min_length=1)
+    releases_per_site: int = Field(ge=1, le=100_000_000, description="Monte Carlo releases per site, policy, e")
+    chunk_size: int = Field(ge=1, le=1_000_000, description="releases per chunk (one simulator batch)")
+    oracle: dict[str, Any] = Field(default_factory=dict, description="budget of the oracle's per-site search "
+                                   "(agents.policies.OracleSettings keys: samples, population, iterations, ...)")
+    seed: int = Field(0, ge=0, lt=2**63)
+    retries: int = Field(2, ge=0, le=100, description="extra attempts of a chunk that raises")
+    output_dir: str | None = Field(None, description="dataset folder (default results/campaigns/<name>)")
+    report_dir: str | None = Field(None, description="report folder (default reports/campaigns/<name>)")
+
+    @field_validator("name")
+    @classmethod
+    def _name(cls, v: str) -> str:
+        if not _NAME.match(v):
+            raise ValueError(f"name {v!r} must match {_NAME.pattern}")
+        return v
+
+    @field_validator("policies", mode="before")
+    @classmethod
+    def _policy_list(cls, v: Any) -> Any:
+        return [v] if isinstance(v, (str, dict)) else v
+
+    @field_validator("policies")
+    @classmethod
+    def _unique_policies(cls, v: list[PolicySpec]) -> list[PolicySpec]:
+        names = [p.name for p in v]
+        dup = sorted({n for n in names if names.count(n) > 1})
+        if dup:
+            raise ValueError(f"policy names must be unique, {dup} repeat; give each a name: {{name: ..., spec: ...}}")
+        return v
+
+    @field_validator("restitution", mode="before")
+    @classmethod
+    def _restitution_list(cls, v: Any) -> Any:
+        return [v] if isinstance(v, (int, float)) and not isinstance(v, bool) else v
+
+    @field_validator("restitution")
+    @classmethod
+    def _restitution_range(cls, v: list[float]) -> list[float]:
+        for i, e in enumerate(v):
+            if not 0.0 < e < 1.0:
+                raise ValueError(f"restitution[{i}] must lie in (0, 1), got {e}")
+        keys = [restitution_key(e) for e in v]
+        if len(set(keys)) != len(keys):
+            raise ValueError(f"restitution values must be distinct (to 1e-6), got {v}")
+        return v
+
+    @field_validator("env")
+    @classmethod
+    def _env_keys(cls, v: dict[str, Any]) -> dict[str, Any]:
+        owned = sorted(set(v) & set(CAMPAIGN_OWNED_ENV_KEYS))
+        if owned:
+            raise ValueError(f"env: {owned} are set by the campaign (use the top-level body, sites and restitution "
+                             f"keys)")
+        return v
+
+    @field_validator("oracle")
+    @classmethod
+    def _oracle_settings(cls, v: dict[str, Any]) -> dict[str, Any]:
+        from agents.policies import OracleSettings
+
+        try:
+            OracleSettings(**v)
+        except TypeError as exc:
+            import dataclasses
+
+            known = [f.name for f in dataclasses.fields(OracleSettings)]
+            raise ValueError(f"oracle: {exc}; known keys: {known}") from None
+        return v
+
+    def oracle_settings(self):
+        """The oracle's search budget as ``agents.policies.OracleSettings``."""
+        from agents.policies import OracleSettings
+
+        return OracleSettings(**self.oracle)
+
+    @model_validator(mode="after")
+    def _env_valid(self) -> "CampaignSpec":
+        self.env_config_for(body="nominal", lat_deg=0.0, lon_deg=0.0, restitution=self.restitution[0])
+        return self
+
+    # --- derived ------------------------------------------------------------------------------
+    def env_config_for(self, body: Any, lat_deg: float, lon_deg: float, restitution: float):
+        """The environment config of one chunk: base variant + ``env`` + a fixed site and restitution."""
+        from tmgym.envs.config import load_config
+
+        try:
+            return load_config(self.env_config, **self.env, body=body,
+                               sites={"kind": "fixed", "lat_deg": float(lat_deg), "lon_deg": float(lon_deg)},
+                               split="all", restitution=float(restitution))
+        except ValueError as exc:
+            raise ValueError(f"env / env_config: {exc}") from exc
+
+    @property
+    def n_sites(self) -> int:
+        s = self.sites
+        return s.n_sites if isinstance(s, LatticeSites) else s.n_lat * s.n_lon if isinstance(s, GridSites) \
+            else len(s.sites)
+
+    @property
+    def blocks_per_site(self) -> int:
+        return -(-self.releases_per_site // self.chunk_size)
+
+    @property
+    def n_chunks(self) -> int:
+        return self.n_sites * len(self.policies) * len(self.restitution) * self.blocks_per_site
+
+    @property
+    def n_trajectories(self) -> int:
+        return self.n_sites * len(self.policies) * len(self.restitution) * self.releases_per_site
+
+    @property
+    def output_path(self) -> Path:
+        return resolve_out(self.output_dir or f"results/campaigns/{self.name}")
+
+    @property
+    def report_path(self) -> Path:
+        return resolve_out(self.report_dir or f"reports/campaigns/{self.name}")
+
+    def policy(self, name: str) -> PolicySpec:
+        for p in self.policies:
+            if p.name == name:
+                return p
+        raise KeyError(f"no policy named {name!r} in campaign {self.name!r}")
+
+    @cached_property
+    def result_hash(self) -> str:
+        """SHA-256 over everything that decides the results (files by content, not by path)."""
+        data = self.model_dump(mode="json", exclude={"description", "retries", "output_dir", "report_dir"})
+        if isinstance(self.body, PolyhedronBody):
+            data["body"]["path"] = file_sha256(self.body.resolved_path)
+        for p, d in zip(self.policies, data["policies"]):
+            if p.is_model:
+                d["spec"] = file_sha256(p.model_file)
+        text = json.dumps(data, sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+def restitution_key(e: float) -> int:
+    """The restitution in integer millionths: the stable key of its seeds and of its chunks."""
+    return int(round(float(e) * 1e6))
+
+
+def resolve_out(path: str | Path) -> Path:
+    """An output folder: absolute as given, else relative to the project root."""
+    p = Path(path).expanduser()
+    return p if p.is_absolute() else PROJECT_ROOT / p
+
+
+def _error_text(exc: ValidationError) -> str:
+    lines = []
+    for err in exc.errors():
+        loc = ".".join(str(x) for x in err["loc"] if not str(x).startswith(("function-", "tagged-union")))
+        msg = err["msg"].removeprefix("Value error, ")
+        lines.append(f"  {loc or '(top level)'}: {msg}")
+    return "\n".join(lines)
+
+
+def load_spec(source: "str | Path | dict[str, Any] | CampaignSpec", **overrides: Any) -> CampaignSpec:
+    """A validated :class:`CampaignSpec` from a YAML path, a dict or a spec, with top-level ``overrides``.
+
+    Raises SpecError naming every offending key.
+    """
+    where = "campaign spec"
+    if isinstance(source, CampaignSpec):
+        if not overrides:
+            return source
+        data = source.model_dump(mode="python")
+    elif isinstance(source, dict):
+        data = dict(source)
+    else:
+        path = resolve_path(source)
+        if not path.is_file():
+            raise SpecError(f"campaign spec {str(source)!r} does not exist (looked at {str(path)!r})")
+        where = str(path)
+        with open(path) as fh:
+            data = yaml.safe_load(fh) or {}
+        if not isinstance(data, dict):
+            raise SpecError(f"{where}: the top level must be a mapping of campaign keys")
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    try:
+        return CampaignSpec.model_validate(data)
+    except ValidationError as exc:
+        raise SpecError(f"invalid {where}:\n{_error_text(exc)}") from None
