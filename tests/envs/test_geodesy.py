@@ -82,3 +82,27 @@ def test_bad_input_is_refused_with_names():
         surface_distance(body, p, np.stack([p, p]))
     with pytest.raises(ValueError, match="max_segments"):
         surface_distance(body, p, p, max_segments=0)
+
+
+def test_generic_body_path_agrees_with_the_ellipsoid_shortcut():
+    """Bodies other than Ellipsoid go through surface_point(lat, lon); on an ellipsoid both routes agree."""
+
+    class ViaLatLon(Ellipsoid):  # not an Ellipsoid by type, so the generic projection is used
+        pass
+
+    fast = Ellipsoid.nominal()
+    generic = ViaLatLon(semi_axes=fast.semi_axes)
+    rng = np.random.default_rng(3)
+    a, _ = fast.surface_point(rng.uniform(-70, 70, 20), rng.uniform(-180, 180, 20))
+    b, _ = fast.surface_point(rng.uniform(-70, 70, 20), rng.uniform(-180, 180, 20))
+    np.testing.assert_allclose(surface_distance(generic, a, b), surface_distance(fast, a, b), rtol=1e-12)
+
+
+def test_a_batch_never_changes_a_distance():
+    body = Ellipsoid.nominal()
+    rng = np.random.default_rng(4)
+    a, _ = body.surface_point(rng.uniform(-70, 70, 30), rng.uniform(-180, 180, 30))
+    b, _ = body.surface_point(rng.uniform(-70, 70, 30), rng.uniform(-180, 180, 30))
+    batch = surface_distance(body, a, b)
+    one_by_one = np.array([surface_distance(body, x, y) for x, y in zip(a, b)])
+    np.testing.assert_array_equal(batch, one_by_one)
