@@ -1,0 +1,195 @@
+"""The training configuration: one YAML in configs/train/, validated into typed objects on load.
+
+In the spirit of rl-zoo3's hyperparameter files, the algorithm's settings sit at the top level
+under the names stable-baselines3 and rl-zoo3 use (``n_timesteps``, ``n_envs``, ``policy``,
+``policy_kwargs``, ``normalize``, ``n_steps``, ``batch_size``, ``learning_rate`` ("lin_3e-4"
+for a linear schedule), ...), and three sections say where: ``env`` (the environment variant and
+overrides, same keys as configs/envs/*.yaml), ``eval`` (periodic evaluation on held-out sites)
+and ``checkpoint``. The same names are the fields here and the ``tmgym-train`` flags.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from tmgym.envs.config import PROJECT_ROOT, TMReleaseConfig, load_config, resolve_path
+
+TRAIN_CONFIG_DIR = PROJECT_ROOT / "configs" / "train"
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+
+class EnvSpec(_Strict):
+    """An environment variant (configs/envs name or YAML path) with keyword overrides on top."""
+
+    config: str = "nominal"
+    overrides: dict[str, Any] = Field(default_factory=dict)
+
+    def load(self, **extra: Any) -> TMReleaseConfig:
+        """The validated environment config, with ``extra`` overrides (e.g. split="heldout") last."""
+        return load_config(self.config, **{**self.overrides, **extra})
+
+
+class PolicyKwargs(_Strict):
+    """The MLP actor-critic (stable-baselines3 ``policy_kwargs``)."""
+
+    net_arch: list[int] = Field(default_factory=lambda: [64, 64], min_length=1)
+    activation_fn: Literal["tanh", "relu"] = "tanh"
+    log_std_init: float = Field(-1.0, ge=-5.0, le=1.0, description="initial log std of the Gaussian, action units")
+    ortho_init: bool = True
+
+    @field_validator("net_arch")
+    @classmethod
+    def _widths(cls, v: list[int]) -> list[int]:
+        if any(w < 1 for w in v):
+            raise ValueError(f"net_arch widths must be >= 1, got {v}")
+        return v
+
+    def to_sb3(self) -> dict[str, Any]:
+        import torch.nn as nn
+
+        return {"net_arch": dict(pi=list(self.net_arch), vf=list(self.net_arch)),
+                "activation_fn": {"tanh": nn.Tanh, "relu": nn.ReLU}[self.activation_fn],
+                "log_std_init": self.log_std_init, "ortho_init": self.ortho_init}
+
+
+class NormalizeConfig(_Strict):
+    """VecNormalize settings (statistics are saved beside the model as vecnormalize.pkl)."""
+
+    norm_obs: bool = True
+    norm_reward: bool = True
+    clip_obs: float = Field(10.0, gt=0.0)
+    clip_reward: float = Field(10.0, gt=0.0)
+
+
+class EvalConfig(_Strict):
+    """Periodic evaluation (EvalCallback) on the held-out sites, with the same seed every time."""
+
+    eval_freq: int = Field(50_000, ge=0, description="environment steps between evaluations (0: none)")
+    n_eval_episodes: int = Field(1024, ge=1)
+    n_envs: int = Field(256, ge=1)
+    split: Literal["all", "train", "heldout"] = "heldout"
+    seed: int = Field(1_000_000, ge=0, description="the evaluation episodes' seed (identical every evaluation)")
+
+
+class CheckpointConfig(_Strict):
+    save_freq: int = Field(100_000, ge=1, description="environment steps between checkpoints")
+    keep: int = Field(3, ge=1, description="checkpoints kept (the oldest are deleted)")
+
+
+def _learning_rate(v: Any) -> Union[float, str]:
+    if isinstance(v, str):
+        if not v.startswith("lin_"):
+            raise ValueError(f"learning_rate must be a number or 'lin_<number>', got {v!r}")
+        rate = float(v[4:])
+    else:
+        rate = float(v)
+    if not 0.0 < rate <= 1.0:
+        raise ValueError(f"learning_rate must lie in (0, 1], got {v!r}")
+    return v
+
+
+class TrainConfig(_Strict):
+    """Everything that defines one training run (see the module docstring)."""
+
+    algo: Literal["ppo"] = "ppo"
+    env: EnvSpec = Field(default_factory=EnvSpec)
+    seed: int = Field(0, ge=0)
+    n_timesteps: int = Field(ge=1, description="environment steps (= episodes: one release each)")
+    n_envs: int = Field(256, ge=1, description="episodes per batched step (TMReleaseSB3VecEnv)")
+    policy: Literal["MlpPolicy"] = "MlpPolicy"
+    policy_kwargs: PolicyKwargs = Field(default_factory=PolicyKwargs)
+    normalize: NormalizeConfig = Field(default_factory=NormalizeConfig)
+    n_steps: int = Field(8, ge=1)
+    batch_size: int = Field(512, ge=2)
+    n_epochs: int = Field(10, ge=1)
+    learning_rate: Union[float, str] = 3e-4
+    gamma: float = Field(0.0, ge=0.0, le=1.0, description="every episode is one step, so the return is the reward")
+    gae_lambda: float = Field(0.95, ge=0.0, le=1.0)
+    clip_range: float = Field(0.2, gt=0.0, le=1.0)
+    ent_coef: float = Field(0.0, ge=0.0)
+    vf_coef: float = Field(0.5, ge=0.0)
+    max_grad_norm: float = Field(0.5, gt=0.0)
+    target_kl: float | None = Field(None, gt=0.0)
+    eval: EvalConfig = Field(default_factory=EvalConfig)
+    checkpoint: CheckpointConfig = Field(default_factory=CheckpointConfig)
+    torch_threads: int = Field(1, ge=1, description="torch intra-op threads (1 is fastest for small MLPs)")
+
+    @field_validator("learning_rate", mode="before")
+    @classmethod
+    def _lr(cls, v: Any) -> Union[float, str]:
+        return _learning_rate(v)
+
+    @model_validator(mode="after")
+    def _buffer(self) -> "TrainConfig":
+        buffer = self.n_steps * self.n_envs
+        if self.batch_size > buffer:
+            raise ValueError(f"batch_size ({self.batch_size}) must not exceed n_steps * n_envs ({buffer})")
+        return self
+
+    def env_config(self, **extra: Any) -> TMReleaseConfig:
+        return self.env.load(**extra)
+
+    def ppo_kwargs(self) -> dict[str, Any]:
+        """Keyword arguments of ``stable_baselines3.PPO`` (without env, seed and logging)."""
+        lr: Any = self.learning_rate
+        if isinstance(lr, str):
+            from stable_baselines3.common.utils import LinearSchedule
+
+            rate = float(lr[4:])
+            lr = LinearSchedule(rate, 0.0, 1.0)
+        return dict(policy=self.policy, learning_rate=lr, n_steps=self.n_steps, batch_size=self.batch_size,
+                    n_epochs=self.n_epochs, gamma=self.gamma, gae_lambda=self.gae_lambda,
+                    clip_range=self.clip_range, ent_coef=self.ent_coef, vf_coef=self.vf_coef,
+                    max_grad_norm=self.max_grad_norm, target_kl=self.target_kl,
+                    policy_kwargs=self.policy_kwargs.to_sb3())
+
+
+def _train_file(name: str | Path) -> Path:
+    text = str(name)
+    if not text.endswith((".yaml", ".yml")) and "/" not in text:
+        path = TRAIN_CONFIG_DIR / f"{text}.yaml"
+        if not path.exists():
+            known = sorted(p.stem for p in TRAIN_CONFIG_DIR.glob("*.yaml"))
+            raise ValueError(f"config: no training config named {text!r}; known: {known}")
+        return path
+    path = resolve_path(text)
+    if not path.exists():
+        raise ValueError(f"config: file {str(path)!r} does not exist")
+    return path
+
+
+def load_train_config(config: "str | Path | dict[str, Any] | TrainConfig", **overrides: Any) -> TrainConfig:
+    """A validated TrainConfig from a configs/train name, a YAML path or a dict, with top-level overrides.
+
+    Raises ValueError naming the offending key (unknown keys, values out of range).
+    """
+    source = "config"
+    if isinstance(config, TrainConfig):
+        data = config.model_dump(mode="json")
+    elif isinstance(config, dict):
+        data = dict(config)
+    else:
+        path = _train_file(config)
+        source = str(path)
+        data = yaml.safe_load(path.read_text()) or {}
+        if not isinstance(data, dict):
+            raise ValueError(f"{source}: the top level must be a mapping of training-config keys")
+    data.update({k: v for k, v in overrides.items() if v is not None})
+    try:
+        cfg = TrainConfig.model_validate(data)
+    except ValidationError as exc:
+        raise ValueError(f"invalid training config ({source}):\n{exc}") from exc
+    cfg.env_config()  # the environment part must validate too
+    return cfg
+
+
+def save_train_config(config: TrainConfig, path: Path) -> None:
+    """Write the resolved config (every key, defaults included) as YAML."""
+    path.write_text(yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False))
