@@ -47,9 +47,9 @@ def test_momentum_conserved_and_energy_never_rises(seed):
     # Momentum of the two bodies in each internal collision is unchanged (so the total is too).
     dp = (run.velocities_after - run.velocities_before) @ m
     np.testing.assert_allclose(dp[internal], 0.0, atol=1e-15 * m.sum())
-    # Only the two colliding bodies change velocity.
+    # Only the two colliding bodies change velocity (the ground changes only the bag's).
     changed = (run.velocities_after != run.velocities_before).sum(axis=1)
-    assert np.all(changed[internal] <= 2) and np.all(changed[~internal] <= 1)
+    assert np.all(changed[internal] <= 2) and np.all(changed[run.event_contact == 0] <= 1)
     ke_before = 0.5 * (run.velocities_before**2) @ m
     ke_after = 0.5 * (run.velocities_after**2) @ m
     assert np.all(ke_after <= ke_before * (1 + 1e-12) + 1e-18)
@@ -101,10 +101,36 @@ def test_restitution_is_scale_free():
     np.testing.assert_allclose([faster, bigger, heavier], base, rtol=1e-9)
 
 
-def test_inelastic_collapse_cutoff_does_not_change_the_answer():
-    vals = [total_restitution(6, 0.7, 0.5, bag_mass=0.1, stick_speed_ratio=s) for s in (1e-6, 1e-9, 1e-12)]
+@pytest.mark.parametrize("n, e_ball, e_bag", [(6, 0.8, 0.8), (12, 0.9, 1.0), (3, 0.5, 0.9)])
+def test_resting_contact_cutoff_changes_e_total_by_at_most_the_cutoff(n, e_ball, e_bag):
+    vals = [total_restitution(n, e_ball, e_bag, bag_mass=0.02, arrangement="random", seed=n, rest_speed_ratio=s)
+            for s in (1e-6, 1e-9, 1e-12)]
     assert vals[1] > 0.01
-    np.testing.assert_allclose(vals, vals[1], rtol=1e-8)
+    np.testing.assert_allclose(vals, vals[2], atol=2e-6)
+    assert abs(vals[1] - vals[2]) <= 2e-9
+
+
+def test_ringing_stack_merges_conserve_momentum_and_never_add_energy():
+    run = simulate_marker_impact(30, 0.5, 0.5, arrangement="random", seed=1, record=True)
+    m = run.masses
+    merges = run.event_contact == -1
+    stops = run.event_contact == -2
+    assert merges.any() and stops.any()
+    dp = (run.velocities_after - run.velocities_before) @ m
+    np.testing.assert_allclose(dp[merges], 0.0, atol=1e-15 * m.sum())
+    stopped = run.velocities_after[stops] != run.velocities_before[stops]
+    assert np.all(run.velocities_after[stops][stopped] == 0.0) and np.all(run.velocities_before[stops][stopped] < 0)
+    ke_before = 0.5 * (run.velocities_before**2) @ m
+    ke_after = 0.5 * (run.velocities_after**2) @ m
+    assert np.all(ke_after[merges | stops] <= ke_before[merges | stops] * (1 + 1e-12))
+
+
+@pytest.mark.parametrize("n, e_ball, e_bag", [(50, 0.9, 1.0), (30, 0.5, 0.5), (20, 0.0, 1.0)])
+def test_large_stacks_finish_and_are_insensitive_to_the_merge_threshold(n, e_ball, e_bag):
+    vals = [total_restitution(n, e_ball, e_bag, arrangement="random", seed=1, merge_speed_ratio=m)
+            for m in (1e-5, 1e-6, 1e-7)]
+    assert all(0.0 <= v < 1.0 for v in vals)
+    np.testing.assert_allclose(vals, vals[1], atol=1e-4)
 
 
 def test_recorded_motion_never_interpenetrates():

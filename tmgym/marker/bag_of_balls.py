@@ -12,9 +12,15 @@ greatest height it can have above the bag's bottom. The total restitution is e_T
 Simultaneous contacts (bodies touching when an event happens, e.g. a stack of balls resting on the
 bottom wall as the bag lands) are resolved as a sequence of binary collisions, sweeping the contacts
 from the ground upwards (ground-bag, bottom wall-ball 1, ball 1-ball 2, ..., ball n-top wall) and
-repeating the sweep until no touching pair approaches (sequential impulses). Collisions slower than
-``stick_speed_ratio * V`` are taken as perfectly inelastic, which ends inelastic collapse (infinitely
-many collisions in finite time) without a measurable effect on e_T.
+repeating the sweep until no touching pair approaches (sequential impulses). A stack that is still
+ringing after 2 (n + 2) sweeps, or after 3 sweeps that all stayed below ``merge_speed_ratio * V``, is
+resolved at once as perfectly inelastic: each group of touching, approaching bodies takes its
+common (momentum-conserving) velocity and a group pressed into the ground stops. Touching pairs that close
+at no more than ``rest_speed_ratio * V`` count as resting contact and get no impulse: this ends
+inelastic collapse (infinitely many collisions in finite time) and the endless geometric convergence
+of the sweeps over a stack resting on the ground. It changes the centre-of-mass speed by at most that
+speed, so e_T by at most ``rest_speed_ratio``, and lets bodies overlap by at most that speed times the
+remaining time (nanometres).
 
 Without gravity and with every length fixed, e_T does not depend on V (velocities scale, times scale
 inversely), so ``impact_speed`` only sets the time axis of the recorded run.
@@ -34,6 +40,10 @@ ARRANGEMENTS = ("even", "bottom", "top", "random")
 # Kernel exit codes.
 _DONE = 0
 _TOO_MANY_EVENTS = 1
+# Sweeps of sequential impulses allowed at one instant, per body, before a ringing stack is merged.
+_MAX_SWEEPS_PER_BODY = 2
+# Most collisions kept by record=True.
+_MAX_RECORDED = 1_000_000
 
 
 @njit(cache=True)
@@ -77,8 +87,63 @@ def _record(k, t, c, z, v_before, v, rec_t, rec_c, rec_z, rec_vb, rec_va):
 
 
 @njit(cache=True)
-def _run(mass, z, v, radius, length, e_contact, e_ground, stick_speed, tol_gap, tol_speed, reach, max_events,
-         rec_t, rec_c, rec_z, rec_vb, rec_va):
+def _find(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@njit(cache=True)
+def _merge_groups(mass, z, v, radius, length, n, n_contacts, tol_gap, tol_speed, t, n_events, max_events,
+                  rec_t, rec_c, rec_z, rec_vb, rec_va):
+    """Resolve a ringing instant: merge touching, approaching bodies into groups moving at their
+    common (momentum-weighted) velocity; a group pressed into the ground is stopped. Returns n_events."""
+    parent = np.arange(n + 1)
+    v_before = np.empty_like(v)
+    p_sum = np.zeros(n + 1)
+    m_sum = np.zeros(n + 1)
+    for _ in range(2 * n + 4):
+        merged = False
+        for c in range(1, n_contacts):
+            if _gap(c, z, radius, length, n) <= tol_gap and _approach(c, v, n) > tol_speed:
+                lo, up = _pair(c, n)
+                a = _find(parent, lo)
+                b = _find(parent, up)
+                if a != b:
+                    parent[b] = a
+                merged = True
+        if merged:
+            v_before[:] = v
+            p_sum[:] = 0.0
+            m_sum[:] = 0.0
+            for i in range(n + 1):
+                r = _find(parent, i)
+                p_sum[r] += mass[i] * v[i]
+                m_sum[r] += mass[i]
+            for i in range(n + 1):
+                r = _find(parent, i)
+                v[i] = p_sum[r] / m_sum[r]
+            _record(n_events, t, -1, z, v_before, v, rec_t, rec_c, rec_z, rec_vb, rec_va)
+            n_events += 1
+        stopped = False
+        if z[0] <= tol_gap and -v[0] > tol_speed:
+            v_before[:] = v
+            g = _find(parent, 0)
+            for i in range(n + 1):
+                if _find(parent, i) == g:
+                    v[i] = 0.0
+            _record(n_events, t, -2, z, v_before, v, rec_t, rec_c, rec_z, rec_vb, rec_va)
+            n_events += 1
+            stopped = True
+        if (not merged and not stopped) or n_events >= max_events:
+            break
+    return n_events
+
+
+@njit(cache=True)
+def _run(mass, z, v, radius, length, e_contact, e_ground, tol_gap, tol_speed, reach, max_events, max_sweeps,
+         merge_speed, rec_t, rec_c, rec_z, rec_vb, rec_va):
     """Event loop. z, v are updated in place. Returns (code, n_events, n_ground, t_end, v_cm)."""
     n = z.shape[0] - 1
     n_contacts = n + 2 if n > 0 else 1
@@ -92,23 +157,33 @@ def _run(mass, z, v, radius, length, e_contact, e_ground, stick_speed, tol_gap, 
     while True:
         # Resolve every touching, approaching pair at this instant, sweeping upwards until none is left.
         changed = True
+        sweeps = 0
+        w_sweep = math.inf
         while changed:
             changed = False
+            sweeps += 1
+            # A stack still ringing after a few sweeps, slowly (or after very many), is merged.
+            if sweeps > max_sweeps or (sweeps > 3 and w_sweep < merge_speed):
+                n_events = _merge_groups(mass, z, v, radius, length, n, n_contacts, tol_gap, tol_speed, t, n_events,
+                                         max_events, rec_t, rec_c, rec_z, rec_vb, rec_va)
+                if n_events >= max_events:
+                    return _TOO_MANY_EVENTS, n_events, n_ground, t, 0.0
+                break
+            w_sweep = 0.0
             for c in range(n_contacts):
                 if _gap(c, z, radius, length, n) > tol_gap:
                     continue
                 w = _approach(c, v, n)
                 if w <= tol_speed:
                     continue
+                w_sweep = max(w_sweep, w)
                 v_before[:] = v
                 if c == 0:
-                    e = e_ground if w > stick_speed else 0.0
-                    v[0] = e * w
+                    v[0] = e_ground * w
                     n_ground += 1
                 else:
                     lo, up = _pair(c, n)
-                    e = e_contact[c] if w > stick_speed else 0.0
-                    impulse = (1.0 + e) * w / (1.0 / mass[lo] + 1.0 / mass[up])
+                    impulse = (1.0 + e_contact[c]) * w / (1.0 / mass[lo] + 1.0 / mass[up])
                     v[lo] -= impulse / mass[lo]
                     v[up] += impulse / mass[up]
                 _record(n_events, t, c, z, v_before, v, rec_t, rec_c, rec_z, rec_vb, rec_va)
@@ -155,7 +230,8 @@ class MarkerImpact:
     ones. masses (n+1,): bag first, then balls bottom to top. initial_positions (n+1,): bag bottom (m,
     ground at 0) then ball centres. final_velocities (n+1,). The ``events`` arrays (one row per binary
     collision, empty unless recorded): event_time (K,), event_contact (K,) (0 ground-bag, 1 bottom wall-
-    ball 1, k ball k-1-ball k, n+1 ball n-top wall), event_positions (K, n+1), velocities_before/after (K, n+1).
+    ball 1, k ball k-1-ball k, n+1 ball n-top wall; -1 a ringing stack merged into groups, -2 a merged
+    group stopped by the ground), event_positions (K, n+1), velocities_before/after (K, n+1).
     """
 
     e_total: float
@@ -238,7 +314,8 @@ def simulate_marker_impact(n_balls: int, e_ball: float, e_bag: float, *, ball_ma
                            bag_mass: float = 0.01, ball_diameter: float = 0.01, gap: float = 0.002,
                            arrangement: str | Sequence[float] = "even", seed: int | None = None,
                            e_wall: float | None = None, impact_speed: float = 0.1,
-                           stick_speed_ratio: float = 1e-9, max_events: int = 1_000_000,
+                           rest_speed_ratio: float = 1e-9, merge_speed_ratio: float = 1e-6,
+                           max_events: int = 20_000_000,
                            record: bool = False) -> MarkerImpact:
     """Simulate one touchdown of the bag-of-balls marker and return the whole run.
 
@@ -247,7 +324,9 @@ def simulate_marker_impact(n_balls: int, e_ball: float, e_bag: float, *, ball_ma
     among the n+1 spaces by ``arrangement`` ("even", "bottom" = stacked on the bottom wall, "top",
     "random" = uniform on the simplex, drawn from ``seed``; or n+1 weights). ``e_ball``: ball-ball
     restitution, also ball-wall unless ``e_wall`` is given; ``e_bag``: bag-ground. ``impact_speed``
-    (m/s) only scales time. ``record`` keeps every collision (for plots and checks).
+    (m/s) only scales time. ``record`` keeps every collision (for plots and checks; at most 1e6).
+    ``rest_speed_ratio`` and ``merge_speed_ratio`` (times V) are the resting-contact and ringing-stack
+    thresholds of the module docstring; ``max_events`` bounds the work (RuntimeError beyond it).
     """
     if isinstance(n_balls, bool) or int(n_balls) != n_balls or n_balls < 0:
         raise ValueError(f"n_balls must be an integer >= 0, got {n_balls!r}")
@@ -260,9 +339,12 @@ def simulate_marker_impact(n_balls: int, e_ball: float, e_bag: float, *, ball_ma
     ball_diameter = _check_pos(ball_diameter, "ball_diameter")
     gap = _check_pos(gap, "gap")
     impact_speed = _check_pos(impact_speed, "impact_speed")
-    stick = float(stick_speed_ratio)
-    if not (math.isfinite(stick) and 0.0 <= stick < 1e-3):
-        raise ValueError(f"stick_speed_ratio must lie in [0, 1e-3), got {stick_speed_ratio!r}")
+    rest = float(rest_speed_ratio)
+    if not (math.isfinite(rest) and 1e-14 <= rest <= 1e-3):
+        raise ValueError(f"rest_speed_ratio must lie in [1e-14, 1e-3], got {rest_speed_ratio!r}")
+    merge = float(merge_speed_ratio)
+    if not (math.isfinite(merge) and rest <= merge <= 1e-2):
+        raise ValueError(f"merge_speed_ratio must lie in [rest_speed_ratio, 1e-2], got {merge_speed_ratio!r}")
     if int(max_events) != max_events or max_events < 1:
         raise ValueError(f"max_events must be an integer >= 1, got {max_events!r}")
 
@@ -285,18 +367,20 @@ def simulate_marker_impact(n_balls: int, e_ball: float, e_bag: float, *, ball_ma
     top_stack = length - radius - ball_diameter * np.arange(n)[::-1]
     reach = (bag_mass * 0.5 * length + ball_mass * top_stack.sum()) / mass.sum()
     scale = length
-    rows = int(max_events) if record else 0
+    rows = min(int(max_events), _MAX_RECORDED) if record else 0
     rec_t = np.empty(rows)
     rec_c = np.empty(rows, dtype=np.int64)
     rec_z = np.empty((rows, n + 1))
     rec_vb = np.empty((rows, n + 1))
     rec_va = np.empty((rows, n + 1))
     code, n_events, n_ground, t_end, v_cm = _run(
-        mass, z, v, radius, length, e_contact, e_bag, stick * impact_speed, 1e-12 * scale,
-        1e-14 * impact_speed, reach, int(max_events), rec_t, rec_c, rec_z, rec_vb, rec_va)
+        mass, z, v, radius, length, e_contact, e_bag, 1e-12 * scale, rest * impact_speed, reach, int(max_events),
+        _MAX_SWEEPS_PER_BODY * (n + 2), merge * impact_speed, rec_t, rec_c, rec_z, rec_vb, rec_va)
     if code == _TOO_MANY_EVENTS:
         raise RuntimeError(f"marker impact did not finish within max_events={max_events} collisions; "
-                           "raise max_events or stick_speed_ratio")
+                           "raise max_events or merge_speed_ratio")
+    if record and n_events > rows:
+        raise RuntimeError(f"the run had {n_events} collisions, more than the {rows} that record=True keeps")
     k = n_events if record else 0
     return MarkerImpact(
         e_total=float(v_cm / impact_speed), duration=float(t_end), n_collisions=int(n_events),
