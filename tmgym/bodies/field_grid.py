@@ -1,0 +1,521 @@
+"""Precomputed near-body gravity of a polyhedron: nested lattices, tricubic Hermite, exact near terms.
+
+A marker spends up to an hour within ~100 m of the surface, and the direct Werner-Scheeres sum
+costs O(faces) per call. This module tabulates the potential around the body once and caches it
+to disk, keyed by the mesh's hash and the grid options:
+
+* Level k is a lattice of spacing h_k = h_0 2^k. Level 0 covers a band from ``inner_depth`` below
+  the surface to ``band_cells`` * h_0 above it; level k covers the band up to ``band_cells`` * h_k
+  with cells that stay at least ``near_distance`` * 2^k clear of the surface; the levels go out to
+  ``max_height``. A point uses the finest level whose cell holding it is active, else the direct
+  sum (deep inside, or far away).
+* In a cell the potential is the tricubic Hermite interpolant of U and its derivatives U_x, U_y,
+  U_z, U_xy, U_xz, U_yz, U_xyz at the 8 corners (all exact, from the analytic sums). The
+  acceleration is the interpolant's exact gradient, so the interpolated field is conservative
+  within a cell.
+* Near the surface the field has edge and vertex singularities that no polynomial follows. There
+  the faces within ``near_distance`` of the cell (and their edges) are summed exactly at run time,
+  and only the rest - smooth in the cell - is interpolated: the corner data of such a cell are the
+  full values minus the exact derivatives of its near terms.
+
+The build measures the largest error against the direct formula at random points of the covered
+region (``FieldGrid.errors``); docs/benchmarks.md records it for the real shape models.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import os
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numba import njit
+
+from .._parallel import run_chunked
+from . import _polyhedron_kernels as _pk
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .polyhedron import Polyhedron
+
+FORMAT_VERSION = 1
+_NODE_SLOTS = (0, 1, 2, 3, 7, 8, 9, 19)  # U, gx, gy, gz, Hxy, Hxz, Hyz, Txyz in full_field's layout
+_SQRT3_2 = math.sqrt(3.0) / 2.0
+
+
+@dataclass(frozen=True)
+class FieldGridSpec:
+    """Options of the precomputed field. Lengths in metres; None picks a default from the body.
+
+    spacing: level-0 lattice spacing (default mean_radius / 32). near_distance: faces this close to
+    a cell are summed exactly (default = spacing). inner_depth: how far below the surface level 0
+    reaches (default = spacing). band_cells: each level reaches band_cells * its spacing above the
+    surface. max_height: the coarsest level reaches this far above the surface (default 4 *
+    bounding radius). verify_points: random points at which the build measures its error.
+    cache: read and write the disk cache (``$TMGYM_CACHE_DIR`` or ``~/.cache/tmgym``).
+    """
+
+    spacing: float | None = None
+    near_radius: float | None = None
+    inner_depth: float | None = None
+    far_margin: float = 1.5
+    far_growth: float = 0.5
+    max_height: float | None = None
+    verify_points: int = 4000
+    cache: bool = True
+
+    def resolved(self, body: "Polyhedron") -> "FieldGridSpec":
+        """The spec with every default filled in and every value checked (ValueError names the option)."""
+        h0 = body.mean_radius / 28.0 if self.spacing is None else _positive(self.spacing, "spacing")
+        rn = 4.0 * h0 if self.near_radius is None else _positive(self.near_radius, "near_radius")
+        din = 0.25 * h0 if self.inner_depth is None else _positive(self.inner_depth, "inner_depth")
+        top = 1.2 * body.mean_radius if self.max_height is None else _positive(self.max_height, "max_height")
+        if not (math.isfinite(self.far_margin) and self.far_margin >= 1.0):
+            raise ValueError(f"far_margin must be a number >= 1 (cells of clearance), got {self.far_margin!r}")
+        if not (math.isfinite(self.far_growth) and 0.0 <= self.far_growth <= 1.0):
+            raise ValueError(f"far_growth must lie in [0, 1], got {self.far_growth!r}")
+        if rn < _SQRT3_2 * h0:
+            raise ValueError(f"near_radius must be at least the cell half-diagonal {_SQRT3_2 * h0:.4g} m, got {rn!r}")
+        if not (isinstance(self.verify_points, int) and self.verify_points >= 0):
+            raise ValueError(f"verify_points must be an integer >= 0, got {self.verify_points!r}")
+        if h0 > body.bounding_radius:
+            raise ValueError(f"spacing must be below the bounding radius {body.bounding_radius:.6g} m, got {h0!r}")
+        return FieldGridSpec(spacing=h0, near_radius=rn, inner_depth=din, far_margin=float(self.far_margin),
+                             far_growth=float(self.far_growth), max_height=top, verify_points=self.verify_points,
+                             cache=self.cache)
+
+
+def _positive(v, name: str) -> float:
+    x = float(v)
+    if not (math.isfinite(x) and x > 0.0):
+        raise ValueError(f"{name} must be a finite number > 0 (m), got {v!r}")
+    return x
+
+
+@dataclass
+class FieldGrid:
+    """The tabulated field of one mesh (per unit G rho, so any density can use it) and its measured error."""
+
+    spec: FieldGridSpec
+    mesh_hash: str
+    arrays: dict[str, np.ndarray]
+    errors: dict[str, float] = field(default_factory=dict)
+    build_seconds: float = 0.0
+    timings: dict[str, float] = field(default_factory=dict)
+
+    def attach(self, poly: _pk.PolyhedronArrays) -> _pk.PolyhedronArrays:
+        """``poly`` with this field switched on."""
+        arrays = {k: v for k, v in self.arrays.items() if k != "sd_cap"}
+        bound = float(np.linalg.norm(poly.vertices, axis=1).max())
+        return poly._replace(grid_on=1, sd_cap=float(self.arrays["sd_cap"]), grid_bound=bound, **arrays)
+
+    @property
+    def n_cells(self) -> int:
+        return int(self.arrays["cell_corners"].shape[0])
+
+    @property
+    def n_near_cells(self) -> int:
+        ptr = self.arrays["cell_face_ptr"]
+        return int(np.count_nonzero(np.diff(ptr)))
+
+    @property
+    def nbytes(self) -> int:
+        return int(sum(a.nbytes for a in self.arrays.values()))
+
+    def summary(self) -> str:
+        h = self.arrays["grid_h"]
+        return (f"FieldGrid({len(h)} levels, h0={h[0]:.4g} m, {self.n_cells} cells ({self.n_near_cells} with exact "
+                f"near terms), {self.nbytes / 2**20:.1f} MiB, max rel. error |g| {self.errors.get('g_rel_max', float('nan')):.2e}, "
+                f"U {self.errors.get('u_rel_max', float('nan')):.2e}, built in {self.build_seconds:.1f} s)")
+
+
+# ---------------------------------------------------------------------------------------------
+# cache
+# ---------------------------------------------------------------------------------------------
+
+
+def cache_dir() -> Path:
+    """Where field grids are cached: ``$TMGYM_CACHE_DIR`` or ``~/.cache/tmgym``, subfolder ``field``."""
+    root = os.environ.get("TMGYM_CACHE_DIR")
+    base = Path(root) if root else Path.home() / ".cache" / "tmgym"
+    return base / "field"
+
+
+def cache_key(mesh_hash: str, spec: FieldGridSpec) -> str:
+    """Hash of the mesh, the resolved options that shape the grid, and the format version."""
+    d = asdict(spec)
+    d.pop("cache")
+    d.pop("verify_points")
+    payload = json.dumps({"mesh": mesh_hash, "spec": d, "version": FORMAT_VERSION}, sort_keys=True)
+    return hashlib.sha256(payload.encode()).hexdigest()[:32]
+
+
+def load_or_build(body: "Polyhedron", spec: FieldGridSpec | None = None) -> FieldGrid:
+    """The body's field grid from the disk cache, or built (and cached) if absent."""
+    spec = (spec or FieldGridSpec()).resolved(body)
+    key = cache_key(body.mesh_hash, spec)
+    path = cache_dir() / f"{key}.npz"
+    if spec.cache and path.is_file():
+        grid = _load(path, spec, body.mesh_hash)
+        if grid is not None:
+            return grid
+    grid = build_field_grid(body, spec)
+    if spec.cache:
+        _save(path, grid)
+    return grid
+
+
+def _save(path: Path, grid: FieldGrid) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + f".{os.getpid()}.tmp.npz")
+    meta = json.dumps({"mesh": grid.mesh_hash, "errors": grid.errors, "build_seconds": grid.build_seconds,
+                       "version": FORMAT_VERSION})
+    np.savez(tmp, __meta__=np.array(meta), **grid.arrays)
+    os.replace(tmp, path)
+
+
+def _load(path: Path, spec: FieldGridSpec, mesh_hash: str) -> FieldGrid | None:
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["__meta__"]))
+            arrays = {k: z[k] for k in z.files if k != "__meta__"}
+    except (OSError, ValueError, KeyError):
+        return None
+    if meta.get("mesh") != mesh_hash or meta.get("version") != FORMAT_VERSION:
+        return None
+    ref = _pk.empty_polyhedron_arrays()
+    for k, a in arrays.items():
+        if k == "sd_cap":
+            continue
+        want = getattr(ref, k)
+        if a.dtype != want.dtype or a.ndim != want.ndim:
+            return None
+    return FieldGrid(spec=spec, mesh_hash=mesh_hash, arrays=arrays, errors=meta.get("errors", {}),
+                     build_seconds=meta.get("build_seconds", 0.0))
+
+
+# ---------------------------------------------------------------------------------------------
+# build
+# ---------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class LevelSpec:
+    """One lattice: spacing h (m); cells whose centre's signed distance s satisfies lo <= s -+ hd <= hi are active
+    (hd the half-diagonal; level 0 takes lo - hd <= s <= hi + hd, the others lo <= s - hd <= hi)."""
+
+    h: float
+    lo: float
+    hi: float
+    near_radius: float = 0.0  # > 0: faces within this distance of the cell centre are summed exactly
+
+
+def plan_levels(body: "Polyhedron", spec: FieldGridSpec) -> list[LevelSpec]:
+    """The lattices for ``spec`` (resolved): level 0 with exact near terms, coarser ones clear of the surface."""
+    h0 = spec.spacing
+    levels: list[LevelSpec] = []
+    k = 0
+    while True:
+        h = h0 * 2.0**k
+        lo = -spec.inner_depth if k == 0 else _margin(spec, h)
+        nxt = _margin(spec, 2.0 * h) + math.sqrt(3.0) * 2.0 * h
+        hi = min(nxt, spec.max_height)
+        levels.append(LevelSpec(h=h, lo=lo, hi=hi, near_radius=spec.near_radius if k == 0 else 0.0))
+        if hi >= spec.max_height:
+            return levels
+        k += 1
+
+
+def _margin(spec: FieldGridSpec, h: float) -> float:
+    """Clearance (m) from the surface a level of spacing h needs: spec.far_margin * h * (h / h0)^far_growth."""
+    return spec.far_margin * h * (h / spec.spacing) ** spec.far_growth
+
+
+def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
+                     levels: list[LevelSpec] | None = None) -> FieldGrid:
+    """Tabulate the field of ``body`` (see the module docstring) and measure its error."""
+    t0 = time.perf_counter()
+    spec = (spec or FieldGridSpec()).resolved(body)
+    levels = plan_levels(body, spec) if levels is None else levels
+    p = body.arrays._replace(g_rho=1.0)
+    lo_box = body.vertices.min(axis=0)
+    hi_box = body.vertices.max(axis=0)
+    lattices = []
+    for k, lv in enumerate(levels):
+        h = lv.h
+        pad = max(lv.hi, 0.0) + 2.0 * h
+        # an irrational shift keeps lattice planes off axis-aligned facets
+        origin = lo_box - pad - 0.1234567 * h
+        dims = np.ceil((hi_box + pad - origin) / h).astype(np.int64)
+        centres = _cell_centres(origin, h, dims)
+        sd = _signed_distances(p, centres)
+        hd = _SQRT3_2 * h
+        if k == 0:
+            active = (sd >= lv.lo - hd) & (sd <= lv.hi + hd)
+        else:
+            active = (sd - hd >= lv.lo) & (sd - hd <= lv.hi)
+        lattices.append((origin, h, dims, active, centres, sd[active]))
+
+    # active cells -> slots; corners -> node rows per level
+    slot_arrays = []
+    cell_corners = []
+    node_pos = []
+    n_cells = 0
+    n_nodes = 0
+    near_of_cell = []
+    cent_of_cell = []
+    for lev, (origin, h, dims, active, centres, _) in enumerate(lattices):
+        nx, ny, nz = (int(d) for d in dims)
+        slot = np.full(nx * ny * nz, -1, dtype=np.int32)
+        ids = np.flatnonzero(active)
+        slot[ids] = np.arange(n_cells, n_cells + len(ids), dtype=np.int32)
+        slot_arrays.append(slot)
+        ix = ids % nx
+        iy = (ids // nx) % ny
+        iz = ids // (nx * ny)
+        corner_nodes = np.empty((len(ids), 8), dtype=np.int64)
+        for c in range(8):
+            a, b, cc = c & 1, (c >> 1) & 1, (c >> 2) & 1
+            corner_nodes[:, c] = ((iz + cc) * (ny + 1) + (iy + b)) * (nx + 1) + (ix + a)
+        uniq, inv = np.unique(corner_nodes.ravel(), return_inverse=True)
+        cell_corners.append((inv.reshape(-1, 8) + n_nodes).astype(np.int32))
+        jx = uniq % (nx + 1)
+        jy = (uniq // (nx + 1)) % (ny + 1)
+        jz = uniq // ((nx + 1) * (ny + 1))
+        node_pos.append(origin + h * np.stack([jx, jy, jz], axis=1))
+        n_cells += len(ids)
+        n_nodes += len(uniq)
+        near_of_cell.append(np.full(len(ids), levels[lev].near_radius))
+        cent_of_cell.append(centres[ids])
+    corners = np.concatenate(cell_corners)
+    nodes = np.ascontiguousarray(np.concatenate(node_pos))
+    t_nodes = time.perf_counter()
+    node_data = _full_at(p, nodes)
+    t_nodes = time.perf_counter() - t_nodes
+
+    # exact near terms: faces within near_radius of the cell centre, and all their edges
+    radius = np.concatenate(near_of_cell)
+    cent = np.ascontiguousarray(np.concatenate(cent_of_cell))
+    want = np.flatnonzero(radius > 0.0)
+    face_ptr_w, faces_near = _faces_near(p, np.ascontiguousarray(cent[want]), radius[want])
+    counts = np.zeros(n_cells, dtype=np.int64)
+    counts[want] = np.diff(face_ptr_w)
+    face_ptr = np.zeros(n_cells + 1, dtype=np.int64)
+    face_ptr[1:] = np.cumsum(counts)
+    edge_counts = np.zeros(n_cells, dtype=np.int64)
+    edge_lists = []
+    for m, c in enumerate(want):
+        fl = faces_near[face_ptr_w[m]:face_ptr_w[m + 1]]
+        if len(fl):
+            el = np.unique(p.face_edges[fl].ravel())
+            edge_lists.append(el)
+            edge_counts[c] = len(el)
+    edge_ptr = np.zeros(n_cells + 1, dtype=np.int64)
+    edge_ptr[1:] = np.cumsum(edge_counts)
+    edges_near = (np.concatenate(edge_lists) if edge_lists else np.zeros(0, dtype=np.int64)).astype(np.int32)
+    faces_near = faces_near.astype(np.int32)
+    # private corner rows for near cells: full values minus the exact near-term jets
+    near_cells = np.flatnonzero(counts > 0)
+    t_near = time.perf_counter()
+    if len(near_cells):
+        priv = np.empty((len(near_cells) * 8, 8))
+        _near_corner_data(p, near_cells, corners, nodes, node_data, face_ptr, faces_near, edge_ptr, edges_near, priv)
+        corners[near_cells] = np.arange(n_nodes, n_nodes + len(priv), dtype=np.int32).reshape(-1, 8)
+        node_data = np.concatenate([node_data, priv])
+    t_near = time.perf_counter() - t_near
+    sd_cent = np.concatenate([lt[5] for lt in lattices])
+    cell_sign = np.where(sd_cent >= 0.0, 1, -1).astype(np.int8)
+    cell_sign[counts > 0] = 0
+    caps = [levels[0].near_radius - _SQRT3_2 * levels[0].h] + [lv.lo for lv in levels[1:]]
+    arrays = dict(
+        sd_cap=np.array(max(min(caps), 0.0)),
+        cell_sign=cell_sign,
+        grid_origin=np.ascontiguousarray(np.array([lt[0] for lt in lattices], dtype=np.float64)),
+        grid_h=np.array([lt[1] for lt in lattices], dtype=np.float64),
+        grid_dims=np.ascontiguousarray(np.array([lt[2] for lt in lattices], dtype=np.int64)),
+        grid_cell_offset=np.cumsum([0] + [len(s) for s in slot_arrays[:-1]]).astype(np.int64),
+        grid_cell_slot=np.concatenate(slot_arrays),
+        cell_corners=np.ascontiguousarray(corners, dtype=np.int32),
+        node_data=np.ascontiguousarray(node_data, dtype=np.float32),
+        cell_face_ptr=face_ptr,
+        cell_faces=faces_near,
+        cell_edge_ptr=edge_ptr,
+        cell_edges=edges_near,
+    )
+    grid = FieldGrid(spec=spec, mesh_hash=body.mesh_hash, arrays=arrays)
+    grid.timings = {"nodes": t_nodes, "near": t_near, "n_nodes": float(n_nodes), "n_near_cells": float(len(near_cells))}
+    if spec.verify_points:
+        grid.errors = measure_error(body, grid, spec.verify_points)
+    grid.build_seconds = time.perf_counter() - t0
+    return grid
+
+
+def sample_flight_points(body: "Polyhedron", n: int, max_height: float, inner_depth: float,
+                         seed: int = 12345) -> np.ndarray:
+    """Random points where a marker (or a trial step) can be: above random surface points at log-uniform
+    heights from 1 mm to ``max_height``, and a share just below the surface down to ``inner_depth``."""
+    rng = np.random.default_rng(seed)
+    from .sites import fibonacci_directions  # noqa: PLC0415
+
+    d = fibonacci_directions(max(n, 1))[rng.permutation(max(n, 1))[:n]]
+    d = d + rng.normal(scale=0.05, size=d.shape)
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    lat = np.degrees(np.arcsin(np.clip(d[:, 2], -1, 1)))
+    lon = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
+    pts, nrm = body.surface_point(lat, lon)
+    heights = np.exp(rng.uniform(math.log(1e-3), math.log(max_height), size=n))
+    below = rng.random(n) < 0.15
+    heights[below] = -rng.uniform(0.0, inner_depth, size=int(below.sum()))
+    # move along random directions off the normal too, so edges and vertices are approached
+    jitter = rng.normal(size=(n, 3))
+    jitter -= np.einsum("ij,ij->i", jitter, nrm)[:, None] * nrm
+    jitter *= (0.5 * np.abs(heights))[:, None]
+    return np.ascontiguousarray(pts + nrm * heights[:, None] + jitter)
+
+
+def measure_error(body: "Polyhedron", grid: FieldGrid, n: int, points: np.ndarray | None = None) -> dict[str, float]:
+    """Largest relative error of |g| (|g_grid - g| / |g|) and of U against the direct sum, over covered points."""
+    spec = grid.spec
+    if points is None:
+        points = sample_flight_points(body, n, spec.max_height, spec.inner_depth)
+    p_grid = grid.attach(body.arrays)
+    u_g, g_g, covered = _grid_many(p_grid, points)
+    u_d, g_d = body.direct_field(points)
+    cov = covered.astype(bool)
+    if not cov.any():
+        return {"g_rel_max": float("nan"), "u_rel_max": float("nan"), "covered_fraction": 0.0, "points": float(n)}
+    g_err = np.linalg.norm(g_g - g_d, axis=1)[cov] / np.linalg.norm(g_d, axis=1)[cov]
+    u_err = np.abs(u_g - u_d)[cov] / np.abs(u_d)[cov]
+    return {"g_rel_max": float(g_err.max()), "g_rel_median": float(np.median(g_err)),
+            "u_rel_max": float(u_err.max()), "covered_fraction": float(cov.mean()), "points": float(len(points))}
+
+
+def _grid_many(p, points):
+    n = len(points)
+    out = np.empty((n, 5))
+    run_chunked(lambda lo, hi: _grid_fill(p, points, out, lo, hi), n, chunk=512)
+    return out[:, 1], np.ascontiguousarray(out[:, 2:5]), out[:, 0]
+
+
+@njit(cache=True, nogil=True)
+def _grid_fill(p, pts, out, lo, hi):
+    for i in range(lo, hi):
+        ok, u, gx, gy, gz = _pk.grid_field(p, pts[i, 0], pts[i, 1], pts[i, 2])
+        out[i, 0] = 1.0 if ok else 0.0
+        out[i, 1] = u
+        out[i, 2] = gx
+        out[i, 3] = gy
+        out[i, 4] = gz
+
+
+def _cell_centres(origin: np.ndarray, h: float, dims: np.ndarray) -> np.ndarray:
+    nx, ny, nz = (int(d) for d in dims)
+    ids = np.arange(nx * ny * nz)
+    ix = ids % nx
+    iy = (ids // nx) % ny
+    iz = ids // (nx * ny)
+    return np.ascontiguousarray(origin + h * (np.stack([ix, iy, iz], axis=1) + 0.5))
+
+
+def _signed_distances(p, pts: np.ndarray) -> np.ndarray:
+    out = np.empty(len(pts))
+    run_chunked(lambda lo, hi: _sd_fill(p, pts, out, lo, hi), len(pts), chunk=4096)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _sd_fill(p, pts, out, lo, hi):
+    for i in range(lo, hi):
+        out[i] = _pk.signed_distance(p, pts[i, 0], pts[i, 1], pts[i, 2])
+
+
+def _full_at(p, nodes: np.ndarray) -> np.ndarray:
+    out = np.empty((len(nodes), 8))
+    run_chunked(lambda lo, hi: _full_fill(p, nodes, out, lo, hi), len(nodes), chunk=256)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _full_fill(p, nodes, out, lo, hi):
+    for i in range(lo, hi):
+        _pk.full_field8(p, nodes[i, 0], nodes[i, 1], nodes[i, 2], out[i])
+
+
+def _faces_near(p, centres: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    n = len(centres)
+    counts = np.zeros(n, dtype=np.int64)
+    cap = 64
+    buf = np.empty((n, cap), dtype=np.int64)
+    while True:
+        run_chunked(lambda lo, hi: _near_fill(p, centres, radius, buf, counts, lo, hi), n, chunk=2048)
+        if counts.max(initial=0) <= cap:
+            break
+        cap = int(counts.max())
+        buf = np.empty((n, cap), dtype=np.int64)
+    ptr = np.zeros(n + 1, dtype=np.int64)
+    ptr[1:] = np.cumsum(counts)
+    mask = np.arange(cap)[None, :] < counts[:, None]
+    return ptr, buf[mask]
+
+
+@njit(cache=True, nogil=True)
+def _near_fill(p, centres, radius, buf, counts, lo, hi):
+    stack = np.empty(128, dtype=np.int64)
+    cap = buf.shape[1]
+    for i in range(lo, hi):
+        r2 = radius[i] * radius[i]
+        x = centres[i, 0]
+        y = centres[i, 1]
+        z = centres[i, 2]
+        n = 0
+        stack[0] = 0
+        top = 1
+        while top > 0:
+            top -= 1
+            node = stack[top]
+            if _pk._box_dist2(p, node, x, y, z) > r2:
+                continue
+            left = p.bvh_child[node, 0]
+            if left >= 0:
+                stack[top] = left
+                stack[top + 1] = p.bvh_child[node, 1]
+                top += 2
+                continue
+            s = p.bvh_range[node, 0]
+            for m in range(s, s + p.bvh_range[node, 1]):
+                f = p.bvh_faces[m]
+                cx, cy, cz, _ = _pk._face_closest(p, f, x, y, z)
+                d2 = (x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2
+                if d2 <= r2:
+                    if n < cap:
+                        buf[i, n] = f
+                    n += 1
+        counts[i] = n
+
+
+def _near_corner_data(p, near_cells, corners, nodes, node_data, face_ptr, faces, edge_ptr, edges, out):
+    run_chunked(lambda lo, hi: _near_corner_fill(p, near_cells, corners, nodes, node_data, face_ptr, faces,
+                                                 edge_ptr, edges, out, lo, hi), len(near_cells), chunk=64)
+
+
+@njit(cache=True, nogil=True)
+def _near_corner_fill(p, near_cells, corners, nodes, node_data, face_ptr, faces, edge_ptr, edges, out, lo, hi):
+    jet = np.empty(8)
+    for m in range(lo, hi):
+        c = near_cells[m]
+        for k in range(8):
+            row = corners[c, k]
+            x = nodes[row, 0]
+            y = nodes[row, 1]
+            z = nodes[row, 2]
+            jet[:] = 0.0
+            for j in range(edge_ptr[c], edge_ptr[c + 1]):
+                _pk.edge_jet8(p, edges[j], x, y, z, jet)
+            for j in range(face_ptr[c], face_ptr[c + 1]):
+                _pk.face_jet8(p, faces[j], x, y, z, jet)
+            for q in range(8):
+                out[8 * m + k, q] = node_data[row, q] - jet[q]

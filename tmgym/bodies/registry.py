@@ -1,0 +1,180 @@
+"""Bodies from configuration: a YAML file or a dict, validated into typed specs, then built.
+
+Kinds (the ``kind`` key):
+
+* ``ellipsoid``: ``semi_axes: [a, b, c]`` (m), or ``shape_ratio: [2, 1, 1]`` with ``mean_radius``,
+  or ``nominal: true`` (the paper's 2:1:1 body of 265 m);
+* ``embedded_irregular``: the contact binary shipped with tmgym (``mean_radius``, ``subdivisions``);
+* ``polyhedron``: a shape file (``path``, ``unit``, ``mean_radius``, ``principal_axes``, ...).
+
+All take ``density`` (kg/m^3) and the spin as ``rotation_period`` (s) or ``rotation_period_hours``
+(null for a body at rest); the irregular kinds take ``field: grid | direct`` and ``grid`` options
+(see :class:`tmgym.bodies.field_grid.FieldGridSpec`). Relative shape paths are read from the YAML
+file's folder, then the working directory, then the project root.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any, Literal, Union
+
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
+
+from ..constants import SECONDS_PER_HOUR
+from .base import Body
+
+_PROJECT_ROOT = Path(__file__).resolve().parents[2]
+_BODY_CONFIGS = _PROJECT_ROOT / "configs" / "bodies"
+
+
+class _Spec(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    density: float = Field(3000.0, gt=0.0, allow_inf_nan=False, description="kg/m^3")
+    rotation_period: float | None = Field(19.0 * SECONDS_PER_HOUR, gt=0.0, description="s; null: at rest")
+    rotation_period_hours: float | None = Field(None, gt=0.0, allow_inf_nan=False, description="h")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _one_period(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("rotation_period_hours") is not None:
+            if data.get("rotation_period") is not None:
+                raise ValueError("give rotation_period (s) or rotation_period_hours, not both")
+            data = {**data, "rotation_period": data["rotation_period_hours"] * SECONDS_PER_HOUR}
+        return data
+
+    @property
+    def period_s(self) -> float | None:
+        return self.rotation_period
+
+
+class EllipsoidSpec(_Spec):
+    kind: Literal["ellipsoid"] = "ellipsoid"
+    nominal: bool = False
+    semi_axes: tuple[float, float, float] | None = None
+    shape_ratio: tuple[float, float, float] | None = None
+    mean_radius: float | None = Field(None, gt=0.0, allow_inf_nan=False, description="m")
+
+    @model_validator(mode="after")
+    def _one_shape(self) -> "EllipsoidSpec":
+        given = [self.nominal, self.semi_axes is not None, self.shape_ratio is not None]
+        if sum(given) != 1:
+            raise ValueError("an ellipsoid needs exactly one of: nominal: true, semi_axes, shape_ratio (+ mean_radius)")
+        if self.shape_ratio is not None and self.mean_radius is None:
+            raise ValueError("shape_ratio needs mean_radius (m)")
+        if self.semi_axes is not None and self.mean_radius is not None:
+            raise ValueError("semi_axes fixes the size; drop mean_radius")
+        return self
+
+    def build(self, base_dir: Path | None = None) -> Body:
+        from .ellipsoid import Ellipsoid
+
+        if self.nominal:
+            e = Ellipsoid.nominal()
+            return Ellipsoid(e.semi_axes, density=self.density, rotation_period=self.period_s)
+        if self.semi_axes is not None:
+            return Ellipsoid(self.semi_axes, density=self.density, rotation_period=self.period_s)
+        return Ellipsoid.from_shape_ratio(self.shape_ratio, mean_radius=self.mean_radius, density=self.density,
+                                          rotation_period=self.period_s)
+
+
+class _IrregularSpec(_Spec):
+    field: Literal["grid", "direct"] = Field(
+        "direct", description="gravity: 'direct' (exact sum, nothing to build) or 'grid' (precomputed near-body "
+        "field, built once per mesh and cached on disk; much faster per call near the body)")
+    grid: dict[str, Any] | None = Field(None, description="FieldGridSpec options")
+
+
+class EmbeddedSpec(_IrregularSpec):
+    kind: Literal["embedded_irregular"] = "embedded_irregular"
+    mean_radius: float = Field(265.0, gt=0.0, allow_inf_nan=False, description="m")
+    subdivisions: int = Field(3, ge=1, le=6)
+
+    def build(self, base_dir: Path | None = None) -> Body:
+        from .embedded import embedded_irregular
+
+        return embedded_irregular(mean_radius=self.mean_radius, density=self.density, rotation_period=self.period_s,
+                                  subdivisions=self.subdivisions, field=self.field, grid=self.grid)
+
+
+class PolyhedronSpec(_IrregularSpec):
+    kind: Literal["polyhedron"] = "polyhedron"
+    path: str
+    unit: Literal["m", "km"] = "km"
+    mean_radius: float | None = Field(None, gt=0.0, allow_inf_nan=False, description="m; null keeps the size")
+    principal_axes: bool = True
+    center: bool = True
+    repair: bool = False
+    name: str | None = None
+
+    def build(self, base_dir: Path | None = None) -> Body:
+        from .polyhedron import Polyhedron
+
+        return Polyhedron.from_file(resolve_shape_path(self.path, base_dir), unit=self.unit, density=self.density,
+                                    rotation_period=self.period_s, mean_radius=self.mean_radius,
+                                    principal_axes=self.principal_axes, center=self.center, repair=self.repair,
+                                    field=self.field, grid=self.grid,
+                                    **({"name": self.name} if self.name else {}))
+
+
+BodySpec = Annotated[Union[EllipsoidSpec, EmbeddedSpec, PolyhedronSpec], Field(discriminator="kind")]
+_ADAPTER: TypeAdapter = TypeAdapter(BodySpec)
+
+
+def resolve_shape_path(path: str, base_dir: Path | None = None) -> Path:
+    """The shape file ``path``: absolute, or relative to ``base_dir``, the working directory or the project root."""
+    p = Path(path).expanduser()
+    if p.is_absolute():
+        candidates = [p]
+    else:
+        candidates = ([base_dir / p] if base_dir else []) + [Path.cwd() / p, _PROJECT_ROOT / p]
+    for c in candidates:
+        if c.is_file():
+            return c.resolve()
+    raise FileNotFoundError(f"shape file {path!r} not found (looked at {', '.join(str(c) for c in candidates)}); "
+                            "real shape models are not in the repository - see the README on where to get them")
+
+
+def parse_body_spec(spec: dict[str, Any]) -> EllipsoidSpec | EmbeddedSpec | PolyhedronSpec:
+    """Validate a body spec dict into its typed spec (ValueError with pydantic's message otherwise)."""
+    if not isinstance(spec, dict):
+        raise ValueError(f"a body spec must be a mapping with a 'kind', got {type(spec).__name__}")
+    if "kind" not in spec:
+        raise ValueError("a body spec needs 'kind': one of ellipsoid, embedded_irregular, polyhedron")
+    try:
+        return _ADAPTER.validate_python(spec)
+    except ValidationError as exc:
+        raise ValueError(f"invalid body spec: {exc}") from None
+
+
+def load_body(spec: dict[str, Any] | str | Path) -> Body:
+    """A Body from a spec dict, a body YAML path, or a name: "nominal", "embedded_irregular", or the stem of a
+    file in configs/bodies (e.g. "castalia")."""
+    base_dir = None
+    if isinstance(spec, (str, Path)):
+        s = str(spec)
+        if s == "nominal":
+            spec = {"kind": "ellipsoid", "nominal": True}
+        elif s == "embedded_irregular":
+            spec = {"kind": "embedded_irregular"}
+        else:
+            path = Path(s).expanduser()
+            if not path.suffix and (_BODY_CONFIGS / f"{s}.yaml").is_file():
+                path = _BODY_CONFIGS / f"{s}.yaml"
+            if path.suffix.lower() not in (".yaml", ".yml"):
+                raise ValueError(f"load_body takes a dict, a body YAML or a name; {s!r} is neither "
+                                 f"(known names: nominal, embedded_irregular, {', '.join(known_body_configs())})")
+            if not path.is_file():
+                raise FileNotFoundError(f"body config {s!r} not found")
+            with open(path) as fh:
+                spec = yaml.safe_load(fh)
+            base_dir = path.resolve().parent
+            if isinstance(spec, dict) and "body" in spec and "kind" not in spec:
+                spec = spec["body"]
+    return parse_body_spec(spec).build(base_dir)
+
+
+def known_body_configs() -> list[str]:
+    """Names of the body YAML files in configs/bodies."""
+    return sorted(p.stem for p in _BODY_CONFIGS.glob("*.yaml"))
