@@ -279,14 +279,24 @@ class CampaignSpec(_Strict):
         return self
 
     # --- derived ------------------------------------------------------------------------------
-    def env_config_for(self, body: Any, lat_deg: float, lon_deg: float, restitution: float):
-        """The environment config of one chunk: base variant + ``env`` + a fixed site and restitution."""
+    def base_env_config(self, body: Any):
+        """The environment config of the campaign: base variant + ``env`` on ``body`` (sites still the default)."""
         from tmgym.envs.config import load_config
 
         try:
-            return load_config(self.env_config, **self.env, body=body,
+            return load_config(self.env_config, **self.env, body=body, split="all")
+        except ValueError as exc:
+            raise ValueError(f"env / env_config: {exc}") from exc
+
+    def env_config_for(self, body: Any, lat_deg: float, lon_deg: float, restitution: float, base: Any = None):
+        """The environment config of one chunk: :meth:`base_env_config` with a fixed site and restitution
+        (``base``: that config, already built, to skip reading the YAML again)."""
+        from tmgym.envs.config import load_config
+
+        try:
+            return load_config(base if base is not None else self.base_env_config(body),
                                sites={"kind": "fixed", "lat_deg": float(lat_deg), "lon_deg": float(lon_deg)},
-                               split="all", restitution=float(restitution))
+                               restitution=float(restitution))
         except ValueError as exc:
             raise ValueError(f"env / env_config: {exc}") from exc
 

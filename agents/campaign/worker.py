@@ -74,16 +74,23 @@ def make_policy_for(spec: CampaignSpec, name: str, env_config: Any):
     return policy
 
 
-# One entry per campaign this process has worked for: (context, {policy name: policy}).
-_PROCESS_CACHE: dict[str, tuple[CampaignContext, dict[str, Any]]] = {}
+class _ProcessCache:
+    """What a worker process keeps between chunks of one campaign: the base env config and the policies."""
+
+    def __init__(self, ctx: CampaignContext):
+        self.key = ctx.key
+        self.base_config = ctx.spec.base_env_config(ctx.body)
+        self.policies: dict[str, Any] = {}
 
 
-def _cached(ctx: CampaignContext) -> dict[str, Any]:
-    entry = _PROCESS_CACHE.get(ctx.key)
-    if entry is None:
-        _PROCESS_CACHE.clear()
-        entry = _PROCESS_CACHE[ctx.key] = (ctx, {})
-    return entry[1]
+_CACHE: _ProcessCache | None = None
+
+
+def _cached(ctx: CampaignContext) -> _ProcessCache:
+    global _CACHE
+    if _CACHE is None or _CACHE.key != ctx.key:
+        _CACHE = _ProcessCache(ctx)
+    return _CACHE
 
 
 def set_threads(n: int) -> None:
@@ -97,8 +104,10 @@ def run_chunk(ctx: CampaignContext, chunk: Chunk) -> pa.Table:
     from agents.evaluation import run_site_episodes
 
     spec = ctx.spec
-    env_config = spec.env_config_for(ctx.body, chunk.lat_deg, chunk.lon_deg, chunk.restitution)
-    policies = _cached(ctx)
+    cache = _cached(ctx)
+    env_config = spec.env_config_for(ctx.body, chunk.lat_deg, chunk.lon_deg, chunk.restitution,
+                                     base=cache.base_config)
+    policies = cache.policies
     if chunk.policy not in policies:
         policies[chunk.policy] = make_policy_for(spec, chunk.policy, env_config)
     df = run_site_episodes(policies[chunk.policy], env_config, chunk.lat_deg, chunk.lon_deg, chunk.restitution,
