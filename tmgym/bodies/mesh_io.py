@@ -16,8 +16,9 @@ import trimesh
 
 #: Length units a shape file may be declared in, and their size in metres.
 UNITS: dict[str, float] = {"m": 1.0, "km": 1000.0}
-#: Plausible volume-equivalent radius of a small body (m); outside it the unit is probably wrong.
-RADIUS_RANGE_M: tuple[float, float] = (1.0, 1.0e6)
+#: Plausible volume-equivalent radius of a modelled small body (m): Dimorphos (~80 m) to Ceres (~470 km).
+#: Outside it the declared unit is probably wrong (a km file read as metres gives a few metres).
+RADIUS_RANGE_M: tuple[float, float] = (10.0, 1.0e6)
 TRIMESH_SUFFIXES = {".obj", ".ply", ".stl", ".off"}
 
 
@@ -44,6 +45,8 @@ def read_mesh(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
         mesh = trimesh.load(str(path), process=False, force="mesh")
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
             raise MeshError(f"{path}: trimesh found no triangle mesh in the file")
+        if suffix == ".stl":  # STL stores each triangle's corners separately: sharing them is part of reading it
+            mesh.merge_vertices()
         return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
     return read_plain_table(path)
 
@@ -165,7 +168,8 @@ def check_scale(r_eq_m: float, unit: str) -> None:
                     f"plausible range [{lo:g}, {hi:g}] m for a small body{hint}")
 
 
-def validate_mesh(vertices, faces, unit: str = "m", repair: bool = False) -> tuple[np.ndarray, np.ndarray]:
+def validate_mesh(vertices, faces, unit: str = "m", repair: bool = False,
+                  check_scale_range: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Check (and, only if ``repair``, fix with ``trimesh.repair``) a mesh; return it in metres.
 
     Raises MeshError for: non-finite or badly shaped arrays, facet indices out of range,
@@ -196,8 +200,9 @@ def validate_mesh(vertices, faces, unit: str = "m", repair: bool = False) -> tup
     if problems:
         raise MeshError("invalid shape model: " + "; ".join(problems)
                         + ("" if repair else " (pass repair=True to let trimesh.repair try to fix it)"))
-    r_eq = (3.0 * abs(mesh.volume) / (4.0 * math.pi)) ** (1.0 / 3.0)
-    check_scale(r_eq, unit)
+    if check_scale_range:
+        r_eq = (3.0 * abs(mesh.volume) / (4.0 * math.pi)) ** (1.0 / 3.0)
+        check_scale(r_eq, unit)
     return v, f
 
 

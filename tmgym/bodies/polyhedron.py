@@ -110,19 +110,21 @@ class Polyhedron(Body):
     grid : options for :class:`tmgym.bodies.field_grid.FieldGridSpec` when ``field="grid"``.
     repair : let ``trimesh.repair`` fix holes, winding, degenerate and duplicate faces.
     check_self_intersection : look for crossing facets (exact segment-triangle tests on a BVH).
+    check_scale : reject sizes implausible for a small body in ``unit`` (10 m to 1000 km radius),
+        which catches a kilometre file declared in metres; turn off for small test shapes.
     """
 
     def __init__(self, vertices, faces, density: float = 3000.0,
                  rotation_period: float | None = 19.0 * SECONDS_PER_HOUR, *, unit: str = "m",
                  mean_radius: float | None = None, center: bool = True, principal_axes: bool = True,
                  field: FieldKind = "direct", grid: dict | None = None, repair: bool = False,
-                 check_self_intersection: bool = True, name: str | None = None):
+                 check_self_intersection: bool = True, check_scale: bool = True, name: str | None = None):
         self.density = check_positive(density, "density")
         self.omega = rotation_rate(rotation_period)
         unit_scale(unit)
         if field not in ("direct", "grid"):
             raise ValueError(f"field must be 'direct' or 'grid', got {field!r}")
-        v, f = validate_mesh(vertices, faces, unit=unit, repair=repair)
+        v, f = validate_mesh(vertices, faces, unit=unit, repair=repair, check_scale_range=check_scale)
         if principal_axes or center:
             com, axes = principal_frame(v, f)
             v = v - com
