@@ -23,6 +23,7 @@ import numpy as np  # noqa: E402
 from tqdm import tqdm  # noqa: E402
 
 from tmgym import analytic  # noqa: E402
+from tmgym.constants import G  # noqa: E402
 from tmgym.bodies import Body, Ellipsoid, fibonacci_sites, site_properties  # noqa: E402
 from tmgym.bodies.geodesy import surface_distance  # noqa: E402
 from tmgym.marker import (  # noqa: E402
@@ -55,8 +56,9 @@ class Sizes:
     opt_runs: int = 100
     opt_speeds: int = 29
     opt_boot: int = 300
-    castalia_runs: int = 120
+    castalia_runs: int = 100
     castalia_candidates: int = 400
+    roughness_probes: int = 6000
     arrangements: int = 48
     e_ball_points: int = 41
     n_max: int = 15
@@ -66,8 +68,8 @@ class Sizes:
     @classmethod
     def quick(cls) -> "Sizes":
         return cls(fig4_runs=12, asym_runs=12, rotation_periods_h=(math.inf, 19.0, 8.0), fig6_runs=200, opt_runs=8,
-                   opt_speeds=7, opt_boot=20, castalia_runs=6, castalia_candidates=40, arrangements=3,
-                   e_ball_points=6, n_max=5, design_samples=12, bootstrap=20)
+                   opt_speeds=7, opt_boot=20, castalia_runs=4, castalia_candidates=30, roughness_probes=1500,
+                   arrangements=3, e_ball_points=6, n_max=5, design_samples=12, bootstrap=20)
 
 
 @dataclass
@@ -91,6 +93,7 @@ class Report:
     figures: list[str] = field(default_factory=list)
     numbers: dict = field(default_factory=dict)
     timings: dict = field(default_factory=dict)
+    castalia_field: str = "auto"
 
     def save(self, fig, name: str) -> str:
         fig.savefig(self.out / name, dpi=110, bbox_inches="tight")
@@ -203,7 +206,7 @@ def fig2(rep: Report) -> None:
         f"## Fig. 2 — optimal release speed and settling time\n\n![Fig. 2]({name})\n\n"
         f"From `tmgym.analytic` (eqs. 11-12) with h = {H:.0f} m and g = {G_PAPER * 1e3:.3f} mm/s². The prefactors "
         f"of eqs. (13)-(14) come out as {c_v:.2f} cm/s and {c_t:.2f} min (paper: 10.5 cm/s, 31.6 min). The nominal "
-        f"body's own surface gravity (4/3)πGρR₀ is {4 / 3 * math.pi * 6.67430e-11 * 3000 * 265 * 1e3:.4f} mm/s².\n")
+        f"body's own surface gravity (4/3)πGρR₀ is {4 / 3 * math.pi * G * 3000 * 265 * 1e3:.4f} mm/s².\n")
 
 
 # --------------------------------------------------------------------------------------------------
@@ -425,7 +428,8 @@ def optimum(rep: Report) -> None:
     lines.append("")
     control_text = ""
     if controls:
-        control_text = (f"Controls at the worst case ({worst['site']}, e = {worst['e']}; simulated optimum − eq. (11)): "
+        control_text = (f"Controls at the worst case ({worst['site']}, e = {worst['e']}; "
+                        f"simulated optimum − eq. (11)): "
                         + "; ".join(f"{k}: {(c['v_numerical'] - c['v_analytic']) * 100:+.2f} cm/s"
                                     for k, c in controls.items()) + ".")
         lines.append(control_text + "\n")
@@ -546,6 +550,7 @@ def _fig5_castalia(rep: Report, polyhedron_cls) -> None:
     s = rep.sizes
     body = polyhedron_cls.from_file(str(CASTALIA), unit="km", density=3000.0, rotation_period=19 * HOUR,
                                     mean_radius=265.0)
+    body, field_note = _castalia_field(body, rep.castalia_field)
     e = 0.1
     # Candidate sites in one region of the surface; per site, the spread of the surface normals within
     # 30 m (roughness) and the sign of the local curvature (convexity > 0 on a crest).
@@ -554,7 +559,7 @@ def _fig5_castalia(rep: Report, polyhedron_cls) -> None:
     cand_lat = lat0 + rng.uniform(-30, 30, s.castalia_candidates)
     cand_lon = lon0 + rng.uniform(-30, 30, s.castalia_candidates)
     sp = site_properties(body, cand_lat, cand_lon)
-    rough, convex = _roughness(body, sp.point, sp.normal)
+    rough, convex = _roughness(body, sp.point, sp.normal, s.roughness_probes)
     usable = sp.slope_deg < 20.0
     smooth_i = int(np.flatnonzero(usable)[np.argmin(rough[usable])])
     crest = usable & (convex > 0)
@@ -585,13 +590,14 @@ def _fig5_castalia(rep: Report, polyhedron_cls) -> None:
     rep.numbers["fig5"] = {"sites": sites, "roughness_deg": [float(rough[smooth_i]), float(rough[ridge_i])],
                            "convexity": [float(convex[smooth_i]), float(convex[ridge_i])],
                            "slope_deg": [float(sp.slope_deg[smooth_i]), float(sp.slope_deg[ridge_i])],
-                           "smooth_travel_m": float(np.median(sm.travel)), "ridge_travel_m": float(np.median(ri.travel)),
+                           "smooth_travel_m": float(np.median(sm.travel)),
+                           "ridge_travel_m": float(np.median(ri.travel)),
                            "smooth_spread_m": sm.spread, "ridge_spread_m": ri.spread,
                            "settled": [sm.n_settled, ri.n_settled], "runs": s.castalia_runs}
     rep.sections.append(
         f"## Fig. 5 — two sites on the scaled Castalia model\n\n![Fig. 5]({name})\n\n"
         f"Castalia (Hudson & Ostro 1994 radar model, 4092 faces) scaled to a mean radius of 265 m, 3 g/cm³, 19 h, "
-        f"exact polyhedron gravity. Among {s.castalia_candidates} candidate sites within ±30° of (lat, lon) = "
+        f"{field_note}. Among {s.castalia_candidates} candidate sites within ±30° of (lat, lon) = "
         f"({lat0:g}, {lon0:g}) with slopes under 20°, the smoothest (least variation of the surface normal within "
         f"30 m) and the roughest convex one (a crest) were taken. {s.castalia_runs} releases each, e = {e}. "
         f"Median travel from first impact: smooth {np.median(sm.travel):.1f} m, ridge {np.median(ri.travel):.1f} m; "
@@ -605,10 +611,29 @@ def _fig5_castalia(rep: Report, polyhedron_cls) -> None:
                             "our sites are picked by a roughness measure; the paper's exact sites are not given"))
 
 
-def _roughness(body: Body, points: np.ndarray, normals: np.ndarray, radius: float = 30.0):
+def _castalia_field(body, choice: str):
+    """The gravity evaluation for Fig. 5: the cached near-body grid if built ("auto"), else the direct sum.
+
+    Building the grid for Castalia takes ~10 minutes on this machine, longer than the whole report may;
+    once cached (``--castalia-field grid`` builds it) it is ~30x faster and agrees to 1e-4 in |g|.
+    """
+    from tmgym.bodies.field_grid import FieldGridSpec, cache_dir, cache_key
+
+    if choice == "direct":
+        return body, "exact polyhedron gravity (direct Werner-Scheeres sum)"
+    spec = FieldGridSpec().resolved(body)
+    cached = (cache_dir() / f"{cache_key(body.mesh_hash, spec)}.npz").is_file()
+    if choice == "grid" or cached:
+        return body.with_field("grid"), "polyhedron gravity from the cached near-body grid (tmgym.bodies.field_grid)"
+    print("Fig. 5: no cached Castalia field grid; using the direct polyhedron sum (slower; "
+          "--castalia-field grid builds the cache once)")
+    return body, "exact polyhedron gravity (direct Werner-Scheeres sum)"
+
+
+def _roughness(body: Body, points: np.ndarray, normals: np.ndarray, n_probes: int, radius: float = 30.0):
     """Per site: RMS angle (deg) between its normal and the surface normals within ``radius`` m, and the
     mean (n_j - n_i).(p_j - p_i)/|p_j - p_i|^2 over those neighbours (1/m; > 0 convex, < 0 concave)."""
-    probe_lat, probe_lon = fibonacci_sites(body, 6000)
+    probe_lat, probe_lon = fibonacci_sites(body, n_probes)
     probe_p, probe_n = body.surface_point(probe_lat, probe_lon)
     rough = np.zeros(points.shape[0])
     convex = np.zeros(points.shape[0])
@@ -736,7 +761,7 @@ def fig11(rep: Report) -> None:
             "first n with e_T = 0 |", "|---|---|---|---|---|---|"]
     for f in fits:
         rows.append(f"| {f['e_b']} | {f['A']:.2f} | {f['beta']:.2f} | {f['rms_log10_resid_fit']:.2f} | "
-                    f"{f['n_within_20pct_of_pure']} | {f['first_dead_n'] if f['first_dead_n'] is not None else '—'} |")
+                    f"{f['n_within_20pct_of_pure']} | {'—' if f['first_dead_n'] is None else f['first_dead_n']} |")
     # How much the law depends on the bag's mass (not given by the paper).
     mass_rows = ["| bag mass / ball mass | e_T (n = 3, e_b = 0.7) | e_b^3 |", "|---|---|---|"]
     for mu in (0.1, 0.5, 1.0, 2.0, 10.0):
@@ -850,7 +875,8 @@ def design_mc(rep: Report) -> None:
         f"e_bag = {design.e_bag} ± {design.e_bag_sd}, random arrangements): nominal e_T = {design.restitution():.3f}, "
         f"Monte Carlo mean {spread.mean:.3f} ± {spread.std:.3f} (5-95 %: {spread.p05:.3f}-{spread.p95:.3f}). "
         f"`balls_for_target(0.1, {design.e_ball}, {design.e_bag})` = {n_needed} balls. The samples feed "
-        f"`simulate_batch(..., restitution=samples)`: median settling time {np.nanmedian(b_design.settling_time) / 60:.1f} "
+        f"`simulate_batch(..., restitution=samples)`: median settling time "
+        f"{np.nanmedian(b_design.settling_time) / 60:.1f} "
         f"min against {np.nanmedian(b_fixed.settling_time) / 60:.1f} min with the nominal e_T.\n")
     rep.claims.append(Claim("A bag of balls can reach the target e_T = 0.1", "yes (tests, Fig. 15)",
                             f"{n_needed} balls with e_b = {design.e_ball}, e_bag = {design.e_bag} (1-DOF model)",
@@ -869,11 +895,16 @@ ORDER = ("## Fig. 2", "## The analytic", "## Fig. 4", "## Fig. 5", "## Fig. 6", 
          "![Fig. 11]", "![Fig. 12]", "## Drop-test", "## From a marker")
 
 
-def build(out: Path, quick: bool = False, progress: bool = True) -> Report:
-    """Run every step and write report.md, summary.json and the figures into ``out``."""
+def build(out: Path, quick: bool = False, progress: bool = True, castalia_field: str = "auto") -> Report:
+    """Run every step and write report.md, summary.json and the figures into ``out``.
+
+    castalia_field: "auto" (the cached field grid if present, else the direct sum), "direct" or "grid".
+    """
+    if castalia_field not in ("auto", "direct", "grid"):
+        raise ValueError(f"castalia_field must be 'auto', 'direct' or 'grid', got {castalia_field!r}")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    rep = Report(out=out, sizes=Sizes.quick() if quick else Sizes(), quick=quick)
+    rep = Report(out=out, sizes=Sizes.quick() if quick else Sizes(), quick=quick, castalia_field=castalia_field)
     t_all = time.perf_counter()
     bar = tqdm(STEPS, desc="paper report", unit="step", disable=not progress)
     with matplotlib.rc_context({"figure.constrained_layout.use": True}):
@@ -932,7 +963,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=REPO / "reports" / "paper", help="output folder")
     parser.add_argument("--quick", action="store_true", help="reduced sizes (seconds; for tests)")
     parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+    parser.add_argument("--castalia-field", choices=("auto", "direct", "grid"), default="auto",
+                        help="Fig. 5 gravity: cached grid if present (auto), direct sum, or grid (builds it, ~10 min)")
     args = parser.parse_args(argv)
-    rep = build(args.out, quick=args.quick, progress=not args.no_progress)
+    rep = build(args.out, quick=args.quick, progress=not args.no_progress, castalia_field=args.castalia_field)
     print(f"wrote {rep.out / 'report.md'} and {len(rep.figures)} figures in {rep.timings['total_s']:.1f} s")
     return 0
