@@ -32,23 +32,20 @@ RESET_OPTION_KEYS = ("lat_deg", "lon_deg", "restitution")
 
 @functools.lru_cache(maxsize=8)
 def _cached_body(spec_json: str) -> Body:
-    spec = json.loads(spec_json)
-    if spec == "nominal":
-        from ..bodies import Ellipsoid
-
-        return Ellipsoid.nominal()
     from ..bodies import load_body
 
-    if isinstance(spec, str):  # a body YAML, e.g. configs/bodies/castalia.yaml
-        return load_body(str(resolve_path(spec)))
+    spec = json.loads(spec_json)
+    if isinstance(spec, str):  # a name ("nominal", "castalia", ...) or a body YAML path
+        return load_body(str(resolve_path(spec)) if spec.endswith((".yaml", ".yml")) else spec)
     if isinstance(spec.get("path"), str):  # a shape file, from the working directory or the project root
         spec = {**spec, "path": str(resolve_path(spec["path"]))}
     return load_body(spec)
 
 
 def make_body(spec: "str | dict[str, Any] | Body") -> Body:
-    """The Body of a config's ``body`` entry: ``"nominal"`` (the paper's ellipsoid), a spec dict or a
-    body YAML for :func:`tmgym.bodies.load_body`, or a Body. Bodies built from the same spec are shared."""
+    """The Body of a config's ``body`` entry: a name (``"nominal"``, ``"embedded_irregular"``, a file stem
+    of configs/bodies), a body YAML or a spec dict for :func:`tmgym.bodies.load_body`, or a Body.
+    Bodies built from the same spec are shared between environments."""
     if isinstance(spec, Body):
         return spec
     return _cached_body(json.dumps(spec, sort_keys=True))
