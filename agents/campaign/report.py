@@ -31,7 +31,7 @@ from scipy.spatial import cKDTree  # noqa: E402
 from tmgym.bodies.base import Body, direction_of  # noqa: E402
 
 from . import storage  # noqa: E402
-from .spec import CampaignSpec, PolyhedronBody, load_spec  # noqa: E402
+from .spec import CampaignSpec, load_spec  # noqa: E402
 from .stats import FEATURES, feature_correlations, policy_gain, rank_sites, site_statistics  # noqa: E402
 from .worker import build_body  # noqa: E402
 
@@ -304,8 +304,7 @@ def write_report(spec: "CampaignSpec | str | Path", n_table: int = 10) -> Path:
                                                                    float_format="%.6g")
     e_ref = reference_restitution(spec)
     figures = []
-    body = build_body(spec.model_copy(update={"body": spec.body.model_copy(update={"field": "direct"})})
-                      if isinstance(spec.body, PolyhedronBody) else spec)
+    body = build_body(spec, field="direct")  # geometry only
     for q in QUANTITIES:
         t = table if q != "gain_over_analytic" else (None if gains is None else table[table["policy"] != "analytic"])
         if t is None:

@@ -20,6 +20,8 @@ from __future__ import annotations
 import concurrent.futures as cf
 import multiprocessing
 import os
+import signal
+import threading
 import time
 import traceback
 from dataclasses import dataclass, field
@@ -120,28 +122,29 @@ def _local(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn,
     n = workers or len(os.sched_getaffinity(0))
     todo = list(reversed(chunks))
     attempts: dict[str, int] = {}
-    with cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
-                                initializer=_pool_init, initargs=(ctx,)) as pool:
-        pending: dict[cf.Future, Chunk] = {}
-        try:
-            while todo or pending:
-                while todo and len(pending) < 2 * n:
-                    c = todo.pop()
-                    attempts[c.key] = attempts.get(c.key, 0) + 1
-                    pending[pool.submit(_pool_task, fn, c)] = c
-                done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-                for fut in done:
-                    c = pending.pop(fut)
-                    try:
-                        yield Outcome(c, fut.result(), attempts=attempts[c.key])
-                    except Exception as exc:  # noqa: BLE001
-                        if attempts[c.key] <= retries:
-                            todo.append(c)
-                        else:
-                            yield Outcome(c, None, *_error_text(exc), attempts=attempts[c.key])
-        finally:
-            for fut in pending:
-                fut.cancel()
+    pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                                  initializer=_pool_init, initargs=(ctx,))
+    pending: dict[cf.Future, Chunk] = {}
+    finished = False
+    try:
+        while todo or pending:
+            while todo and len(pending) < 2 * n:
+                c = todo.pop()
+                attempts[c.key] = attempts.get(c.key, 0) + 1
+                pending[pool.submit(_pool_task, fn, c)] = c
+            done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+            for fut in done:
+                c = pending.pop(fut)
+                try:
+                    yield Outcome(c, fut.result(), attempts=attempts[c.key])
+                except Exception as exc:  # noqa: BLE001
+                    if attempts[c.key] <= retries:
+                        todo.append(c)
+                    else:
+                        yield Outcome(c, None, *_error_text(exc), attempts=attempts[c.key])
+        finished = True
+    finally:  # interrupted: drop what is queued, do not wait for the chunks in flight
+        pool.shutdown(wait=finished, cancel_futures=True)
 
 
 def _ray_task(ctx_holder: list, fn: ChunkFn, chunk: Chunk) -> pa.Table:
@@ -204,6 +207,10 @@ def build_context(spec: CampaignSpec, threads_per_worker: int = 1) -> CampaignCo
     return CampaignContext(spec=spec, body=body, threads_per_worker=threads_per_worker)
 
 
+def _interrupt(signum: int, frame: Any) -> None:
+    raise KeyboardInterrupt(f"signal {signum}")
+
+
 def run_campaign(spec: "CampaignSpec | str | Path", *, executor: str = "ray", address: str | None = None,
                  workers: int | None = None, threads_per_worker: int = 1, progress: bool = True,
                  chunk_fn: ChunkFn = run_chunk, output_dir: "str | Path | None" = None,
@@ -245,6 +252,8 @@ def run_campaign(spec: "CampaignSpec | str | Path", *, executor: str = "ray", ad
         bar = tqdm(total=len(chunks), initial=summary.skipped, unit="chunk", desc=spec.name, disable=not progress,
                    dynamic_ncols=True, smoothing=0.05)
         t_start = time.perf_counter()
+        in_main = threading.current_thread() is threading.main_thread()
+        old_term = signal.signal(signal.SIGTERM, _interrupt) if in_main else None  # SIGTERM stops as Ctrl-C does
         try:
             for out in _RUN[executor](ctx, todo, spec.retries, chunk_fn, workers=workers, address=address):
                 if out.table is not None:
@@ -263,6 +272,8 @@ def run_campaign(spec: "CampaignSpec | str | Path", *, executor: str = "ray", ad
             summary.interrupted = True
         finally:
             bar.close()
+            if in_main:
+                signal.signal(signal.SIGTERM, old_term)
     summary.wall_s = time.perf_counter() - t0
     storage.write_failures(root, summary.failures)
     record.update(finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"), written=summary.written,

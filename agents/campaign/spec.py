@@ -46,50 +46,40 @@ def file_sha256(path: Path) -> str:
 
 
 # --- bodies -------------------------------------------------------------------------------------
-class EllipsoidBody(_Strict):
-    """A homogeneous triaxial ellipsoid (semi-axes in m, a >= b >= c)."""
+def body_spec_dict(body: "str | dict[str, Any]") -> tuple[dict[str, Any], Path | None]:
+    """A body entry as ``tmgym.bodies.load_body`` reads it: (the spec dict, the folder relative shape paths
+    start from). ``body`` is a name (nominal, embedded_irregular, a configs/bodies stem), a body YAML path,
+    or a spec dict."""
+    from tmgym.bodies.registry import _BODY_CONFIGS, known_body_configs
 
-    kind: Literal["ellipsoid"] = "ellipsoid"
-    semi_axes: tuple[float, float, float]
-    density: float = Field(3000.0, gt=0.0, description="kg/m^3")
-    rotation_period: float | None = Field(68400.0, gt=0.0, description="s; null for a body at rest")
-
-    @field_validator("semi_axes")
-    @classmethod
-    def _ordered(cls, v: tuple[float, float, float]) -> tuple[float, float, float]:
-        if not (v[0] >= v[1] >= v[2] > 0.0):
-            raise ValueError(f"semi_axes must satisfy a >= b >= c > 0 (m), got {list(v)}")
-        return v
-
-
-class PolyhedronBody(_Strict):
-    """A real shape model read with ``Polyhedron.from_file`` (path relative to the working directory
-    or the project root, e.g. ``../shared/shapes/castalia.obj``)."""
-
-    kind: Literal["polyhedron"] = "polyhedron"
-    path: str
-    unit: Literal["km", "m"] = "km"
-    density: float = Field(3000.0, gt=0.0, description="kg/m^3")
-    rotation_period: float | None = Field(68400.0, gt=0.0, description="s; null for a body at rest")
-    mean_radius: float | None = Field(None, gt=0.0, description="m; scale to this volume-equivalent radius")
-    field: Literal["grid", "direct"] = Field(
-        "grid", description="gravity: precomputed near-body grid (cached on disk) or the direct sum")
-
-    @field_validator("path")
-    @classmethod
-    def _exists(cls, v: str) -> str:
-        p = resolve_path(v)
-        if not p.is_file():
-            raise ValueError(f"shape file {v!r} does not exist (looked at {str(p)!r}); real shape models are not "
-                             f"in the repository, see README 'Shape models'")
-        return v
-
-    @property
-    def resolved_path(self) -> Path:
-        return resolve_path(self.path).resolve()
+    if isinstance(body, dict):
+        return dict(body), None
+    if body == "nominal":
+        return {"kind": "ellipsoid", "nominal": True}, None
+    if body == "embedded_irregular":
+        return {"kind": "embedded_irregular"}, None
+    path = Path(body).expanduser()
+    if not path.suffix and (_BODY_CONFIGS / f"{body}.yaml").is_file():
+        path = _BODY_CONFIGS / f"{body}.yaml"
+    elif not path.is_absolute() and not path.exists():
+        path = resolve_path(body)
+    if path.suffix.lower() not in (".yaml", ".yml") or not path.is_file():
+        raise ValueError(f"body {body!r} is not a body: give nominal, embedded_irregular, one of "
+                         f"{known_body_configs()} (configs/bodies), a body YAML path or a spec mapping")
+    with open(path) as fh:
+        data = yaml.safe_load(fh)
+    if isinstance(data, dict) and "body" in data and "kind" not in data:
+        data = data["body"]
+    return data, path.resolve().parent
 
 
-BodySpec = Annotated[Union[EllipsoidBody, PolyhedronBody], Field(discriminator="kind")]
+def shape_file(body: "str | dict[str, Any]") -> Path | None:
+    """The shape file of a polyhedron body (None for the others); FileNotFoundError when it is missing."""
+    from tmgym.bodies.registry import parse_body_spec, resolve_shape_path
+
+    data, base_dir = body_spec_dict(body)
+    typed = parse_body_spec(data)
+    return resolve_shape_path(typed.path, base_dir) if typed.kind == "polyhedron" else None
 
 
 # --- sites --------------------------------------------------------------------------------------
@@ -192,7 +182,8 @@ class CampaignSpec(_Strict):
 
     name: str
     description: str = ""
-    body: Union[Literal["nominal"], BodySpec] = "nominal"
+    body: Union[str, dict[str, Any]] = Field(
+        "nominal", description="as tmgym.bodies.load_body takes it: a name, a body YAML, or a spec mapping")
     env_config: str = Field("nominal", description="base environment variant (configs/envs) or YAML path")
     env: dict[str, Any] = Field(default_factory=dict, description="overrides of environment keys (noise, ...)")
     sites: SiteSpec
@@ -213,6 +204,24 @@ class CampaignSpec(_Strict):
         if not _NAME.match(v):
             raise ValueError(f"name {v!r} must match {_NAME.pattern}")
         return v
+
+    @field_validator("body")
+    @classmethod
+    def _body(cls, v: "str | dict[str, Any]") -> "str | dict[str, Any]":
+        try:
+            shape_file(v)  # validates the spec and finds the shape file, builds nothing
+        except FileNotFoundError as exc:
+            raise ValueError(str(exc)) from None
+        return v
+
+    @property
+    def shape_file(self) -> Path | None:
+        """The polyhedron's shape file, resolved (None for other bodies)."""
+        return shape_file(self.body)
+
+    @property
+    def body_kind(self) -> str:
+        return body_spec_dict(self.body)[0].get("kind", "?")
 
     @field_validator("policies", mode="before")
     @classmethod
@@ -336,8 +345,10 @@ class CampaignSpec(_Strict):
     def result_hash(self) -> str:
         """SHA-256 over everything that decides the results (files by content, not by path)."""
         data = self.model_dump(mode="json", exclude={"description", "retries", "output_dir", "report_dir"})
-        if isinstance(self.body, PolyhedronBody):
-            data["body"]["path"] = file_sha256(self.body.resolved_path)
+        shape = self.shape_file
+        data["body"] = body_spec_dict(self.body)[0]
+        if shape is not None:
+            data["body"]["path"] = file_sha256(shape)
         for p, d in zip(self.policies, data["policies"]):
             if p.is_model:
                 d["spec"] = file_sha256(p.model_file)

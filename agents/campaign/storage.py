@@ -32,7 +32,7 @@ import pyarrow.parquet as pq
 import yaml
 
 from .chunks import Chunk
-from .spec import CampaignSpec, PolyhedronBody, file_sha256
+from .spec import CampaignSpec, file_sha256
 
 MANIFEST = "manifest.json"
 SPEC_COPY = "campaign.yaml"
@@ -133,9 +133,10 @@ def read_dataset(root: Path, columns: list[str] | None = None, filter=None) -> p
 
 # --- beside the data ---------------------------------------------------------------------------
 def manifest_for(spec: CampaignSpec) -> dict[str, Any]:
-    body: dict[str, Any] = {"kind": "ellipsoid-nominal" if spec.body == "nominal" else spec.body.kind}
-    if isinstance(spec.body, PolyhedronBody):
-        body.update(path=str(spec.body.resolved_path), sha256=file_sha256(spec.body.resolved_path))
+    body: dict[str, Any] = {"spec": spec.body, "kind": spec.body_kind}
+    shape = spec.shape_file
+    if shape is not None:
+        body.update(path=str(shape), sha256=file_sha256(shape))
     return {"name": spec.name, "spec_hash": spec.result_hash, "code_version": code_version(), "body": body,
             "n_chunks": spec.n_chunks, "n_trajectories": spec.n_trajectories,
             "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

@@ -20,7 +20,7 @@ import pyarrow as pa
 from tmgym.bodies.base import Body
 
 from .chunks import Chunk
-from .spec import CampaignSpec, EllipsoidBody, PolyhedronBody
+from .spec import CampaignSpec, body_spec_dict
 
 #: Columns of run_site_episodes that the dataset keeps in its partition path instead.
 _PARTITION_COLUMNS = ("policy",)
@@ -39,25 +39,16 @@ class CampaignContext:
         return self.spec.result_hash
 
 
-def build_body(spec: CampaignSpec) -> Body:
-    """The campaign's body (a polyhedron's precomputed field is built or read from the disk cache here)."""
-    b = spec.body
-    if b == "nominal":
-        from tmgym.bodies import Ellipsoid
+def build_body(spec: CampaignSpec, field: str | None = None) -> Body:
+    """The campaign's body, built as ``tmgym.bodies.load_body`` builds it (a polyhedron's precomputed field
+    is built or read from the disk cache here). ``field`` overrides the gravity evaluation of an irregular
+    body ("direct" for geometry only: nothing to precompute)."""
+    from tmgym.bodies.registry import parse_body_spec
 
-        return Ellipsoid.nominal()
-    if isinstance(b, EllipsoidBody):
-        from tmgym.bodies import Ellipsoid
-
-        return Ellipsoid(semi_axes=b.semi_axes, density=b.density, rotation_period=b.rotation_period)
-    if isinstance(b, PolyhedronBody):
-        try:
-            from tmgym.bodies import Polyhedron
-        except ImportError:  # exported from tmgym.bodies once the bodies work lands there
-            from tmgym.bodies.polyhedron import Polyhedron
-        return Polyhedron.from_file(b.resolved_path, unit=b.unit, density=b.density,
-                                    rotation_period=b.rotation_period, mean_radius=b.mean_radius, field=b.field)
-    raise TypeError(f"unknown body spec {b!r}")  # pragma: no cover - the spec rules it out
+    data, base_dir = body_spec_dict(spec.body)
+    if field is not None and data.get("kind") in ("polyhedron", "embedded_irregular"):
+        data = {**data, "field": field}
+    return parse_body_spec(data).build(base_dir)
 
 
 def make_policy_for(spec: CampaignSpec, name: str, env_config: Any):

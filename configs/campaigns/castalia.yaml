@@ -10,13 +10,13 @@ name: castalia
 description: >
   Castalia (radar shape model, scaled to 265 m) surveyed on a 200-site Fibonacci lattice with the analytic
   optimum (eq. 11) and the mission's nominal release, at e = 0.1 and 0.3, 100 releases per site, policy and e.
-body:
+body:                        # as tmgym.bodies.load_body takes it (`body: castalia` = configs/bodies/castalia.yaml)
   kind: polyhedron
   path: ../shared/shapes/castalia.obj
   unit: km
   mean_radius: 265.0         # m, volume-equivalent
   density: 3000.0            # kg/m^3
-  rotation_period: 68400.0   # s (19 h)
+  rotation_period_hours: 19.0
   field: grid                # precomputed near-body gravity (built once per shape, cached on disk)
 env_config: nominal
 env: {}

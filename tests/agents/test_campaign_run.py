@@ -156,6 +156,25 @@ def test_resume_after_a_kill_gives_the_same_dataset(tmp_path):
     assert log[-1]["skipped"] == written and log[-1]["written"] == 120 - written
 
 
+def test_sigterm_stops_cleanly_and_says_so(tmp_path):
+    spec = tiny(tmp_path, name="term", policies=["analytic"], releases_per_site=60, chunk_size=3)
+    spec_path = tmp_path / "term.yaml"
+    spec_path.write_text(yaml.safe_dump(spec))
+    root = tmp_path / "term"
+    proc = subprocess.Popen([sys.executable, "-m", "agents.campaign.cli", "run", str(spec_path), "--serial",
+                             "--no-progress"], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 300
+    while len(storage.chunk_files(root)) < 3 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.002)
+    proc.terminate()
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert "interrupted: rerun the same command to resume" in err
+    last = yaml.safe_load((root / storage.RUN_LOG).read_text().splitlines()[-1])
+    assert last["interrupted"] is True and last["written"] == len(storage.chunk_files(root)) < 120
+    assert not list(root.glob("policy=*/site=*/.tmp-*"))
+
+
 # --- failures -----------------------------------------------------------------------------------
 BAD_KEY = "policy=nominal/site=1/e0.300000-b00001"
 FLAKY_KEY = "policy=analytic/site=2/e0.100000-b00000"

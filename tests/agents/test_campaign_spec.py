@@ -33,7 +33,7 @@ def test_shipped_configs_load():
             pytest.fail(f"shape model {CASTALIA} is missing (CI is set, so this cannot be skipped)")
         pytest.skip(f"shape model {CASTALIA} not available")
     cas = load_spec(REPO / "configs/campaigns/castalia.yaml")
-    assert cas.body.kind == "polyhedron" and cas.body.resolved_path == CASTALIA.resolve()
+    assert cas.body_kind == "polyhedron" and cas.shape_file == CASTALIA.resolve()
 
 
 @pytest.mark.parametrize("change, key, words", [
@@ -52,7 +52,9 @@ def test_shipped_configs_load():
     ({"env": {"noize": {}}}, "env", "noize"),
     ({"env": {"sites": {"kind": "fixed", "lat_deg": 0, "lon_deg": 0}}}, "env", "set by the campaign"),
     ({"oracle": {"sample": 3}}, "oracle", "sample"),
-    ({"body": {"kind": "polyhedron", "path": "../shared/shapes/no_such_body.obj"}}, "body", "does not exist"),
+    ({"body": {"kind": "polyhedron", "path": "../shared/shapes/no_such_body.obj"}}, "body", "shape file"),
+    ({"body": "no_such_body"}, "body", "is not a body"),
+    ({"body": {"kind": "ellipsoid", "semi_axes": [1, 2]}}, "body", "semi_axes"),
     ({"colour": "red"}, "colour", "Extra inputs are not permitted"),
 ])
 def test_bad_specs_are_refused_naming_the_key(tmp_path, change, key, words):
