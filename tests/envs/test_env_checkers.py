@@ -17,7 +17,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 
 import tmgym  # noqa: F401
 from tmgym.envs import ENV_ID, TMReleaseEnv, TMReleaseSB3VecEnv, TMReleaseVectorEnv
-from tmgym.envs.config import ENV_CONFIG_DIR
+from tmgym.envs.config import ENV_CONFIG_DIR, load_config
 
 from conftest import REPO, shape_file
 
@@ -27,9 +27,15 @@ SMALL = {"sites": {"kind": "uniform", "n_sites": 64}}
 
 
 def _variant_kwargs(name):
+    """The variant as configured, but irregular bodies on the direct (exact) gravity sum: the precomputed
+    field of the YAML takes minutes to build on a fresh machine and changes nothing the checkers look at."""
     if name in SHAPES_NEEDED:
         shape_file(SHAPES_NEEDED[name])
-    return {"config": name}
+    kwargs = {"config": name}
+    body = load_config(name).body
+    if isinstance(body, dict) and body.get("field") == "grid":
+        kwargs["body"] = {"field": "direct"}
+    return kwargs
 
 
 def test_the_configured_variants_include_the_three_bodies():
