@@ -1,0 +1,139 @@
+"""The precomputed near-body field: agreement with the direct sum, conservation, coverage, cache."""
+
+import numpy as np
+import pytest
+
+from tmgym.bodies import FieldGridSpec, embedded_irregular
+from tmgym.bodies import _polyhedron_kernels as pk
+from tmgym.bodies.field_grid import cache_dir, cache_key, load_or_build, measure_error, plan_levels, sample_flight_points
+from tmgym.bodies.kernel import PolyhedronModel, surface_function_many, surface_normal_many
+
+# A coarse grid on the shipped body keeps the build to seconds; the default resolution is measured in
+# scripts/bench_polyhedron.py and docs/benchmarks.md.
+COARSE = dict(spacing=26.5, near_radius=70.0, max_height=200.0, verify_points=1500)
+
+
+@pytest.fixture(scope="module")
+def body():
+    return embedded_irregular(subdivisions=2)
+
+
+@pytest.fixture(scope="module")
+def cache_root(tmp_path_factory):
+    root = tmp_path_factory.mktemp("cache")
+    mp = pytest.MonkeyPatch()
+    mp.setenv("TMGYM_CACHE_DIR", str(root))
+    yield root
+    mp.undo()
+
+
+@pytest.fixture(scope="module")
+def grid(body, cache_root):
+    return load_or_build(body, FieldGridSpec(**COARSE))
+
+
+@pytest.fixture(scope="module")
+def gridded(body, grid, cache_root):
+    return body.with_field("grid", **COARSE)  # read back from the cache the grid fixture wrote
+
+
+def test_grid_agrees_with_the_direct_sum_within_its_measured_error(body, grid):
+    err = grid.errors
+    assert err["covered_fraction"] > 0.97
+    assert 0.0 < err["g_rel_max"] < 2e-3 and err["u_rel_max"] < 1e-4
+    # an independent sample stays within the documented bound (with a margin for sampling)
+    pts = sample_flight_points(body, 3000, 200.0, 5.0, seed=99)
+    fresh = measure_error(body, grid, 0, points=pts)
+    assert fresh["g_rel_max"] < 2.0 * err["g_rel_max"]
+
+
+def test_grid_levels_cover_the_band_without_gaps(body):
+    spec = FieldGridSpec(**COARSE).resolved(body)
+    levels = plan_levels(body, spec)
+    assert levels[0].near_radius > 0 and all(lv.near_radius == 0 for lv in levels[1:])
+    assert levels[-1].hi >= spec.max_height
+    for a, b in zip(levels, levels[1:]):
+        # a point just above level k's reach lies in a level k+1 cell clear of the surface
+        assert a.hi >= b.lo + np.sqrt(3.0) * b.h - 1e-9
+
+
+def test_grid_field_is_conservative_within_a_cell(body, grid):
+    p = grid.attach(body.arrays)
+    rng = np.random.default_rng(1)
+    pts = sample_flight_points(body, 200, 150.0, 2.0, seed=5)
+    h = 1e-3
+    checked = 0
+    del rng
+    for x in pts:
+        cell, lev, u, v, w = pk.grid_cell(p, *x)
+        if cell < 0 or min(u, v, w, 1 - u, 1 - v, 1 - w) * p.grid_h[lev] < 10 * h:
+            continue
+        ok, _, gx, gy, gz = pk.grid_field(p, *x)
+        fd = [(pk.grid_field(p, *(x + h * e))[1] - pk.grid_field(p, *(x - h * e))[1]) / (2 * h) for e in np.eye(3)]
+        assert np.linalg.norm(np.array(fd) - [gx, gy, gz]) < 1e-6 * np.linalg.norm([gx, gy, gz])
+        checked += 1
+    assert checked > 100
+
+
+def test_points_outside_the_grid_use_the_direct_sum(body, gridded):
+    deep = np.array([[0.0, 0.0, 0.0], [-150.0, 0.0, 0.0]])  # far below the surface: below level 0
+    far = np.array([[5000.0, 0.0, 0.0], [0.0, -3000.0, 1000.0]])
+    for pts in (deep, far):
+        u, g = body.direct_field(pts)
+        np.testing.assert_array_equal(gridded.acceleration(pts), g)
+        np.testing.assert_array_equal(gridded.potential(pts), u)
+    # and the direct formula stays available on a gridded body
+    u, g = gridded.direct_field(np.array([300.0, 10.0, 20.0]))
+    u0, g0 = body.direct_field(np.array([300.0, 10.0, 20.0]))
+    assert u == u0 and np.array_equal(g, g0)
+
+
+def test_surface_function_and_normal_with_the_grid(body, gridded):
+    cap = float(gridded.field_grid.arrays["sd_cap"])
+    assert cap > 20.0
+    pts = sample_flight_points(body, 2000, 150.0, 5.0, seed=3)
+    sd = body.surface_function(pts)  # exact BVH distance
+    np.testing.assert_allclose(gridded.surface_function(pts), np.clip(sd, -cap, cap), rtol=0, atol=1e-12)
+    near = np.abs(sd) < cap
+    np.testing.assert_array_equal(gridded.normal(pts[near]), body.normal(pts[near]))
+    on = body.surface_point(np.array([0.0, 40.0]), np.array([10.0, -120.0]))[0]
+    assert np.all(np.abs(gridded.surface_function(on)) < 1e-9)
+
+
+def test_cache_roundtrip_and_key(body, tmp_path, monkeypatch):
+    monkeypatch.setenv("TMGYM_CACHE_DIR", str(tmp_path))
+    spec = FieldGridSpec(spacing=60.0, max_height=150.0, verify_points=200)
+    g1 = load_or_build(body, spec)
+    files = list(cache_dir().glob("*.npz"))
+    assert len(files) == 1 and files[0].stem == cache_key(body.mesh_hash, spec.resolved(body))
+    g2 = load_or_build(body, spec)
+    assert g2.errors == g1.errors
+    for k, a in g1.arrays.items():
+        np.testing.assert_array_equal(g2.arrays[k], a)
+    # another resolution, or another mesh, has another key; the density does not enter it
+    assert cache_key(body.mesh_hash, FieldGridSpec(spacing=50.0, max_height=150.0).resolved(body)) != files[0].stem
+    other = embedded_irregular(subdivisions=2, mean_radius=200.0)
+    assert other.mesh_hash != body.mesh_hash
+    heavy = embedded_irregular(subdivisions=2, density=5000.0)
+    assert heavy.mesh_hash == body.mesh_hash
+    # a damaged file is rebuilt, not trusted
+    files[0].write_bytes(b"not a zip")
+    g3 = load_or_build(body, spec)
+    np.testing.assert_array_equal(g3.arrays["node_data"], g1.arrays["node_data"])
+
+
+def test_gridded_body_in_the_engine_model(body, gridded):
+    m = gridded.kernel_model()
+    assert isinstance(m, PolyhedronModel) and m.poly.grid_on == 1 and m.bounding_radius == body.bounding_radius
+    pts = sample_flight_points(body, 100, 100.0, 1.0, seed=8)
+    np.testing.assert_array_equal(surface_function_many(m, pts), gridded.surface_function(pts))
+    np.testing.assert_array_equal(surface_normal_many(m, pts), gridded.normal(pts))
+
+
+@pytest.mark.parametrize("kw, match", [({"spacing": -1.0}, "spacing"), ({"near_radius": 1.0}, "near_radius"),
+                                       ({"far_margin": 0.5}, "far_margin"), ({"far_growth": 2.0}, "far_growth"),
+                                       ({"max_height": 0.0}, "max_height"), ({"verify_points": -5}, "verify_points"),
+                                       ({"spacing": 1e4}, "spacing")])
+def test_bad_grid_options(body, kw, match):
+    with pytest.raises(ValueError, match=match):
+        FieldGridSpec(**kw).resolved(body)
