@@ -142,14 +142,14 @@ def _draw_local(ax, geo: dict[str, Any]) -> None:
     if geo["rest"] is not None:
         re_, rn = local(geo["rest"])
         ax.scatter(re_, rn, color="tab:green", s=40, zorder=4, label="rest")
-        ax.add_patch(_circle(float(np.hypot(re_[0], rn[0]))))  # the miss, as seen in the plane
-    ax.legend(loc="best", fontsize=7)
+        ax.add_patch(_circle(float(np.hypot(re_[0], rn[0]))))
+    ax.legend(loc="upper right", fontsize=7)
 
 
 def _circle(radius: float):
     from matplotlib.patches import Circle
 
-    return Circle((0.0, 0.0), radius, fill=False, ls="--", lw=0.6, color="tab:green")
+    return Circle((0.0, 0.0), radius, fill=False, ls="--", lw=0.6, color="tab:green", label="rest distance, in plane")
 
 
 def show(frame: np.ndarray, window):
