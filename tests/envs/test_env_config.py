@@ -41,6 +41,8 @@ def test_kwargs_use_the_yaml_names_and_merge_deeply():
     ({"release": {"altitude_m": 0.0}}, "altitude_m"),
     ({"release": {"speed_down_mps": [0.6, 0.0]}}, "speed_down_mps"),
     ({"release": {"speed_down_mps": [-0.1, 0.5]}}, "speed_down_mps"),
+    ({"release": {"speed_down_mps": ["fast", 0.5]}}, "speed_down_mps"),
+    ({"release": {"offset_east_m": [0.0, float("inf")]}}, "offset_east_m"),
     ({"scale_height": float("nan")}, "scale_height"),
     ({"split": "test"}, "split"),
     ({"sites": {"kind": "box", "lat_deg": [10.0, 10.0], "lon_deg": [0.0, 20.0]}}, "lat_deg"),

@@ -35,7 +35,10 @@ def _interval(value: Any, name: str) -> tuple[float, float]:
     if isinstance(value, (int, float)) and not isinstance(value, bool):
         return (float(value), float(value))
     if isinstance(value, (list, tuple)) and len(value) == 2:
-        lo, hi = value
+        try:
+            lo, hi = float(value[0]), float(value[1])
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a number or a [low, high] pair of numbers, got {value!r}") from None
         if lo > hi:
             raise ValueError(f"{name} must be [low, high] with low <= high, got {list(value)}")
         return (lo, hi)

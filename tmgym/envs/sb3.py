@@ -56,7 +56,7 @@ class TMReleaseSB3VecEnv(VecEnv):
         self._reset_seeds()
         self._reset_options()
         self._obs = obs
-        core_info = self.venv.core.reset_info(self.venv._episodes)
+        core_info = self.venv.core.reset_info(self.venv.episodes)
         self.reset_infos = [single_info(core_info, i) for i in range(self.num_envs)]
         return obs
 
@@ -76,7 +76,7 @@ class TMReleaseSB3VecEnv(VecEnv):
             d["TimeLimit.truncated"] = False
             d["terminal_observation"] = old_obs[i].copy()
             infos.append(d)
-        core_info = self.venv.core.reset_info(self.venv._episodes)
+        core_info = self.venv.core.reset_info(self.venv.episodes)
         self.reset_infos = [single_info(core_info, i) for i in range(self.num_envs)]
         self._obs = obs
         return obs.copy(), rewards.astype(np.float32), terminated | truncated, infos

@@ -85,6 +85,11 @@ class TMReleaseVectorEnv(VectorEnv):
         return self._rngs
 
     @property
+    def episodes(self) -> Episodes | None:
+        """The current episode of every sub-env (site, observation features, restitution)."""
+        return self._episodes
+
+    @property
     def last_outcome(self) -> tuple[Episodes, StepOutcome] | None:
         """The episodes and batched outcome of the last simulated step (None before one)."""
         return self._last
@@ -140,19 +145,13 @@ class TMReleaseVectorEnv(VectorEnv):
         return self._obs.copy(), rewards, terminated, truncated, info
 
     def _next_step_reset(self):
+        """NEXT_STEP: the call after the episodes ended starts new ones (all sub-envs end together)."""
         n = self.num_envs
-        mask = self._pending_reset.copy()
-        fresh = self.core.new_episodes([self._rngs[i] for i in np.flatnonzero(mask)])
-        if mask.all():
-            self._episodes = fresh
-        else:  # pragma: no cover - every episode ends together; kept for correctness
-            raise RuntimeError("partial NEXT_STEP resets cannot occur: every episode is one step")
+        self._episodes = self.core.new_episodes(self._rngs)
         self._pending_reset[:] = False
         self._obs = self.core.observe(self._episodes)
-        zeros = np.zeros(n)
-        falses = np.zeros(n, dtype=np.bool_)
         info = _with_masks(self.core.reset_info(self._episodes), n)
-        return self._obs.copy(), zeros, falses, falses.copy(), info
+        return self._obs.copy(), np.zeros(n), np.zeros(n, dtype=np.bool_), np.zeros(n, dtype=np.bool_), info
 
     def render(self):
         """Pictures of every sub-env's last episode (a tuple of (H, W, 3) arrays) in rgb_array mode."""
