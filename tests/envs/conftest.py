@@ -1,53 +1,14 @@
 """Shared fixtures of the environment tests: small, fast variants of the nominal environment."""
 
-import os
-from pathlib import Path
-
-import numpy as np
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
-SHAPES = REPO.parent / "shared" / "shapes"
-
-
-def shape_file(name: str) -> Path:
-    """A real shape model from ../shared/shapes: skip when absent, but fail under CI."""
-    path = SHAPES / name
-    if not path.exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"shape model {path} is missing (CI is set, so this cannot be skipped)")
-        pytest.skip(f"shape model {path} not available")
-    return path
+from env_helpers import _assert_same
 
 
 @pytest.fixture
 def fixed_site():
     """Nominal body, one site at (lat 0, lon 45), no noise: deterministic releases."""
     return {"sites": {"kind": "fixed", "lat_deg": 0.0, "lon_deg": 45.0}, "noise": {"distribution": "none"}}
-
-
-def _assert_same(a, b, where="data"):
-    """Exact recursive equality of env outputs, with NaN equal to NaN and dtypes and types compared."""
-    assert type(a) is type(b), f"{where}: {type(a).__name__} != {type(b).__name__}"
-    if isinstance(a, dict):
-        assert a.keys() == b.keys(), f"{where}: keys differ: {set(a) ^ set(b)}"
-        for k in a:
-            _assert_same(a[k], b[k], f"{where}[{k!r}]")
-    elif isinstance(a, (list, tuple)):
-        assert len(a) == len(b), f"{where}: lengths differ"
-        for i, (x, y) in enumerate(zip(a, b)):
-            _assert_same(x, y, f"{where}[{i}]")
-    elif isinstance(a, np.ndarray):
-        assert a.dtype == b.dtype and a.shape == b.shape, f"{where}: {a.dtype}{a.shape} != {b.dtype}{b.shape}"
-        if a.dtype == object:
-            for i, (x, y) in enumerate(zip(a, b)):
-                _assert_same(x, y, f"{where}[{i}]")
-        else:
-            np.testing.assert_array_equal(a, b, err_msg=where)
-    elif isinstance(a, (float, np.floating)) and np.isnan(a):
-        assert np.isnan(b), f"{where}: nan != {b}"
-    else:
-        assert a == b, f"{where}: {a!r} != {b!r}"
 
 
 @pytest.fixture

@@ -19,7 +19,7 @@ import tmgym  # noqa: F401
 from tmgym.envs import ENV_ID, TMReleaseEnv, TMReleaseSB3VecEnv, TMReleaseVectorEnv
 from tmgym.envs.config import ENV_CONFIG_DIR, load_config
 
-from conftest import REPO, shape_file
+from env_helpers import REPO, shape_file
 
 VARIANTS = sorted(p.stem for p in ENV_CONFIG_DIR.glob("*.yaml"))
 SHAPES_NEEDED = {"castalia": "castalia.obj"}
@@ -36,6 +36,18 @@ def _variant_kwargs(name):
     if isinstance(body, dict) and body.get("field") == "grid":
         kwargs["body"] = {"field": "direct"}
     return kwargs
+
+
+def test_a_missing_shape_model_fails_under_ci_and_skips_otherwise(monkeypatch, tmp_path):
+    import env_helpers
+
+    monkeypatch.setattr(env_helpers, "SHAPES", tmp_path)
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI is set"):
+        env_helpers.shape_file("castalia.obj")
+    monkeypatch.delenv("CI")
+    with pytest.raises(pytest.skip.Exception):
+        env_helpers.shape_file("castalia.obj")
 
 
 def test_the_configured_variants_include_the_three_bodies():
