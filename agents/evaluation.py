@@ -55,7 +55,8 @@ def run_site_episodes(policy: Policy, env_config: Any, lat_deg: float, lon_deg: 
 
     Columns: policy, lat, lon, restitution, episode, seed, cost (= -reward), reward, settling_time
     (s; NaN unless settled), miss_distance (m, along the surface to the target), travel_from_first_impact
-    (m), status, n_impacts, first_impact_lat/lon, rest_lat/lon (deg), time_cost, miss_cost, the
+    (m), status, n_impacts, first_impact_lat/lon, rest_lat/lon (deg), first_impact_east_m/north_m and
+    rest_east_m/north_m (displacement from the target along the site's east/north axes), time_cost, miss_cost, the
     commanded release (offset_east_m, offset_north_m, altitude_m, speed_down_mps, velocity_east_mps,
     velocity_north_mps) and the release after noise (the same names prefixed ``release_``).
     """
@@ -70,6 +71,7 @@ def run_site_episodes(policy: Policy, env_config: Any, lat_deg: float, lon_deg: 
         raise ValueError(f"policy {getattr(policy, 'name', policy)!r} returned actions of shape {actions.shape} "
                          f"(finite: {bool(np.all(np.isfinite(actions)))}); the environment needs finite {expected}")
     _, reward, _, _, info = venv.step(actions)
+    sites = venv.last_outcome[0].sites
     venv.close()
     n = int(episodes)
     pos_noise, vel_noise = info["position_noise_enu_m"], info["velocity_noise_enu_mps"]
@@ -94,6 +96,10 @@ def run_site_episodes(policy: Policy, env_config: Any, lat_deg: float, lon_deg: 
         "time_cost": info["time_cost"],
         "miss_cost": info["miss_cost"],
     }
+    for where, key in (("first_impact", "first_impact_point_m"), ("rest", "rest_point_m")):
+        d = info[key] - sites.point  # displacement from the target, on the site's tangent plane
+        data[f"{where}_east_m"] = np.einsum("ij,ij->i", d, sites.east)
+        data[f"{where}_north_m"] = np.einsum("ij,ij->i", d, sites.north)
     for name in _COMMANDED:
         data[name] = info[name]
     data["release_offset_east_m"] = info["offset_east_m"] + pos_noise[:, 0]
@@ -127,7 +133,9 @@ def summarise(df: pd.DataFrame) -> pd.Series:
     settled = (df["status"] == "settled").to_numpy()
     t = df["settling_time"].to_numpy(dtype=float)[settled]
     miss = np.where(settled, df["miss_distance"].to_numpy(dtype=float), np.inf)
-    cep90 = float(np.percentile(miss, 90)) if np.isfinite(np.percentile(miss, 90)) else float("nan")
+    with np.errstate(invalid="ignore"):  # inf (unsettled) entries: the percentile may be inf or nan
+        p90 = float(np.percentile(miss, 90))
+    cep90 = p90 if math.isfinite(p90) else float("nan")
     row = {
         "policy": keys["policy"].iloc[0], "lat": float(keys["lat"].iloc[0]), "lon": float(keys["lon"].iloc[0]),
         "restitution": float(keys["restitution"].iloc[0]), "episodes": n,
@@ -156,3 +164,27 @@ def summarise_all(df: pd.DataFrame) -> pd.DataFrame:
     """One :func:`summarise` row per (policy, lat, lon, restitution), in order of first appearance."""
     groups = df.groupby(["policy", "lat", "lon", "restitution"], sort=False)
     return pd.DataFrame([summarise(g) for _, g in groups]).reset_index(drop=True)
+
+
+def heldout_sites(env_config: Any, n: int) -> list[tuple[float, float]]:
+    """``n`` well-spread sites of the config's held-out split (never trained on), deterministic.
+
+    Farthest-point sampling over the held-out pool's directions, starting from its first site,
+    so the sites cover the body rather than cluster. Raises ValueError if the split has fewer.
+    """
+    from tmgym.envs.core import ReleaseCore
+
+    config = as_env_config(env_config)
+    core = ReleaseCore(config.model_copy(update={"split": "all"}) if config.split != "all" else config)
+    held = core.pool.heldout
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= len(held):
+        raise ValueError(f"n must be an integer in [1, {len(held)}] (the held-out sites of this config), got {n!r}")
+    t = core.pool.table.take(held)
+    u = t.point / t.radius[:, None]
+    chosen = [0]
+    dist = 1.0 - u @ u[0]
+    for _ in range(n - 1):
+        j = int(np.argmax(dist))
+        chosen.append(j)
+        dist = np.minimum(dist, 1.0 - u @ u[j])
+    return [(float(t.lat_deg[j]), float(t.lon_deg[j])) for j in chosen]

@@ -215,6 +215,11 @@ class OraclePolicy(ReleasePolicy):
         self.solutions: dict[tuple[float, float, float], OracleSolution] = {}
         self._load_cache()
 
+    @property
+    def fingerprint(self) -> str:
+        """Hash of the environment config and search settings (what the evaluation cache keys on)."""
+        return f"oracle-{self._fingerprint}"
+
     @staticmethod
     def site_key(observations: np.ndarray) -> np.ndarray:
         """(N, 3) rounded (lat_deg, lon_deg, restitution) of each observation: the cache key."""

@@ -11,6 +11,7 @@ trained for another observation or action space is a clear error.
 
 from __future__ import annotations
 
+import hashlib
 import pickle
 import re
 from pathlib import Path
@@ -92,6 +93,15 @@ class PPOPolicy:
         if self._remap:  # pinned values must agree; fail now rather than at the first batch
             self._to_eval(np.zeros((1, k)))
         self.vecnormalize = self._load_vecnormalize()
+
+    @property
+    def fingerprint(self) -> str:
+        """Hash of the model file and its normalisation statistics (what the evaluation cache keys on)."""
+        h = hashlib.sha256(self.path.read_bytes())
+        stats = vecnormalize_path(self.path)
+        if stats is not None:
+            h.update(stats.read_bytes())
+        return f"ppo-{h.hexdigest()[:16]}"
 
     def _training_env_config(self) -> TMReleaseConfig:
         folder = run_folder(self.path)

@@ -1,4 +1,4 @@
-# PPO on the nominal ellipsoid, short: the main job's run (scripts/main.py). See configs/train/README.md
+# PPO on the nominal ellipsoid, short: the main job's run (scripts/main.py, `make demo`), a few minutes on 2 cores.
 algo: ppo
 env:
   config: nominal              # configs/envs/nominal.yaml
@@ -6,7 +6,7 @@ env:
     split: train               # the held-out 20% of the 1000 lattice sites are never trained on
     restitution: [0.05, 0.35]  # drawn per episode, observed by the agent
 seed: 0
-n_timesteps: 400000            # environment steps = releases
+n_timesteps: 250000            # environment steps = releases (the eval curve flattens by ~150 k)
 n_envs: 256                    # episodes per batched simulator call (TMReleaseSB3VecEnv)
 policy: MlpPolicy
 policy_kwargs:
