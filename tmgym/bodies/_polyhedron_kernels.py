@@ -51,6 +51,7 @@ class PolyhedronArrays(NamedTuple):
     edge_dyads: np.ndarray  # (E, 6) symmetric E_e as xx, yy, zz, xy, xz, yz
     edge_pseudo: np.ndarray  # (E, 3) n_A + n_B
     vertex_pseudo: np.ndarray  # (V, 3) angle-weighted sum of incident face normals
+    face_spheres: np.ndarray  # (F, 4) centroid and radius of a sphere holding each face
     bvh_lo: np.ndarray  # (N, 3) node box minimum
     bvh_hi: np.ndarray  # (N, 3) node box maximum
     bvh_child: np.ndarray  # (N, 2) int64 children, -1 at leaves
@@ -69,7 +70,7 @@ class PolyhedronArrays(NamedTuple):
     cell_faces: np.ndarray  # (M,) int32
     cell_edge_ptr: np.ndarray  # (Nc + 1,) int64 CSR of exact near edges
     cell_edges: np.ndarray  # (Me,) int32
-    cell_sign: np.ndarray  # (Nc,) int8: +1 outside, -1 inside, 0 straddling/near the surface
+    cell_sign: np.ndarray  # (Nc,) int8: +1 wholly outside, -1 wholly inside, 0 straddling the surface
     sd_cap: float  # with the grid on, the surface function is the signed distance clamped to +-sd_cap
     grid_bound: float  # bounding radius of the mesh (m), for the quick far-away answer
 
@@ -82,7 +83,7 @@ def empty_polyhedron_arrays() -> PolyhedronArrays:
     return PolyhedronArrays(
         g_rho=0.0, vertices=f((0, 3)), faces=f((0, 3), i64), face_normals=f((0, 3)), face_offsets=f(0),
         face_edges=f((0, 3), i64), edges=f((0, 2), i64), edge_lengths=f(0), edge_dyads=f((0, 6)),
-        edge_pseudo=f((0, 3)), vertex_pseudo=f((0, 3)), bvh_lo=f((0, 3)), bvh_hi=f((0, 3)),
+        edge_pseudo=f((0, 3)), vertex_pseudo=f((0, 3)), face_spheres=f((0, 4)), bvh_lo=f((0, 3)), bvh_hi=f((0, 3)),
         bvh_child=f((0, 2), i64), bvh_range=f((0, 2), i64), bvh_faces=f(0, i64),
         grid_on=0, grid_origin=f((0, 3)), grid_h=f(0), grid_dims=f((0, 3), i64), grid_cell_offset=f(0, i64),
         grid_cell_slot=f(0, i32), cell_corners=f((0, 8), i32), node_data=f((0, 8), np.float32),
@@ -939,8 +940,13 @@ def polyhedron_potential(p, x: float, y: float, z: float) -> float:
 
 @njit(cache=True)
 def _closest_in_cell(p, cell, x, y, z):
-    """nearest_facet restricted to the cell's near faces (same tie rule); face -1 if the list is empty."""
-    best = np.inf
+    """nearest_facet over the cell's near faces (same tie rule); face -1 if none is within sd_cap.
+
+    The lists are sorted by distance from the cell centre, and a face's bounding sphere skips it
+    when it cannot beat the best so far (or the cap).
+    """
+    cap2 = p.sd_cap * p.sd_cap
+    best = cap2 * (1.0 + 1e-12)
     best_score = -np.inf
     bf = -1
     bx = 0.0
@@ -949,13 +955,19 @@ def _closest_in_cell(p, cell, x, y, z):
     bfeat = 0
     for m in range(p.cell_face_ptr[cell], p.cell_face_ptr[cell + 1]):
         f = p.cell_faces[m]
+        sx = x - p.face_spheres[f, 0]
+        sy = y - p.face_spheres[f, 1]
+        sz = z - p.face_spheres[f, 2]
+        lb = math.sqrt(sx * sx + sy * sy + sz * sz) - p.face_spheres[f, 3]
+        if lb > 0.0 and lb * lb > best:
+            continue
         cx, cy, cz, feat = _face_closest(p, f, x, y, z)
         dx = x - cx
         dy = y - cy
         dz = z - cz
         d2 = dx * dx + dy * dy + dz * dz
         score = dx * p.face_normals[f, 0] + dy * p.face_normals[f, 1] + dz * p.face_normals[f, 2]
-        tie = best < np.inf and abs(d2 - best) <= 1e-12 * max(best, 1e-300)
+        tie = bf >= 0 and abs(d2 - best) <= 1e-12 * max(best, 1e-300)
         if (d2 < best and not tie) or (tie and score > best_score):
             if d2 < best:
                 best = d2
@@ -975,7 +987,7 @@ def _nearest(p, x, y, z):
         cell, _, _, _, _ = grid_cell(p, x, y, z)
         if cell >= 0 and p.cell_face_ptr[cell + 1] > p.cell_face_ptr[cell]:
             f, cx, cy, cz, feat, d2 = _closest_in_cell(p, cell, x, y, z)
-            if d2 <= p.sd_cap * p.sd_cap:
+            if f >= 0:
                 return f, cx, cy, cz, feat, d2
     return nearest_facet(p, x, y, z)
 
@@ -993,15 +1005,17 @@ def polyhedron_surface_function(p, x: float, y: float, z: float) -> float:
     cell, _, _, _, _ = grid_cell(p, x, y, z)
     if cell >= 0:
         sgn = p.cell_sign[cell]
-        if sgn != 0:
-            return cap * sgn
+        if p.cell_face_ptr[cell + 1] == p.cell_face_ptr[cell]:
+            return cap * sgn  # no face within the cap of this cell
         f, cx, cy, cz, feat, d2 = _closest_in_cell(p, cell, x, y, z)
-        if f >= 0 and d2 <= cap * cap:
+        if f >= 0:
             if d2 == 0.0:
                 return 0.0
             nx, ny, nz = _pseudo_normal(p, f, feat)
             d = math.sqrt(d2)
             return d if (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0 else -d
+        if sgn != 0:
+            return cap * sgn  # farther than the cap, on the known side of a cell that does not straddle
     elif x * x + y * y + z * z > (p.grid_bound + cap) ** 2:
         return cap
     d = signed_distance(p, x, y, z)

@@ -1,25 +1,30 @@
 """Precomputed near-body gravity of a polyhedron: nested lattices, tricubic Hermite, exact near terms.
 
 A marker spends up to an hour within ~100 m of the surface, and the direct Werner-Scheeres sum
-costs O(faces) per call. This module tabulates the potential around the body once and caches it
-to disk, keyed by the mesh's hash and the grid options:
+costs O(faces) per call. This module tabulates the field around the body once and caches it to
+disk, keyed by the mesh's hash and the grid options (not the density: values are per unit G rho).
 
 * Level k is a lattice of spacing h_k = h_0 2^k. Level 0 covers a band from ``inner_depth`` below
-  the surface to ``band_cells`` * h_0 above it; level k covers the band up to ``band_cells`` * h_k
-  with cells that stay at least ``near_distance`` * 2^k clear of the surface; the levels go out to
-  ``max_height``. A point uses the finest level whose cell holding it is active, else the direct
-  sum (deep inside, or far away).
-* In a cell the potential is the tricubic Hermite interpolant of U and its derivatives U_x, U_y,
-  U_z, U_xy, U_xz, U_yz, U_xyz at the 8 corners (all exact, from the analytic sums). The
-  acceleration is the interpolant's exact gradient, so the interpolated field is conservative
-  within a cell.
-* Near the surface the field has edge and vertex singularities that no polynomial follows. There
-  the faces within ``near_distance`` of the cell (and their edges) are summed exactly at run time,
-  and only the rest - smooth in the cell - is interpolated: the corner data of such a cell are the
-  full values minus the exact derivatives of its near terms.
+  the surface up to where level 1 takes over; level k >= 1 holds only cells at least
+  m_k = ``far_margin`` h_k (h_k / h_0)^``far_growth`` clear of the surface. The levels overlap so
+  that every point up to ``max_height`` above the surface lies in an active cell of some level;
+  a point uses the finest one, and anything else (deep inside, far away) the direct sum.
+* In a cell the potential is the tricubic Hermite interpolant of U, U_x, U_y, U_z, U_xy, U_xz,
+  U_yz and U_xyz at its 8 corners (exact values from the analytic sums); the acceleration is that
+  interpolant's exact gradient, so within a cell the field is conservative.
+* Near the surface the field has edge and vertex singularities that no polynomial follows. In a
+  level-0 cell whose centre has faces within ``near_radius``, those faces and their edges are
+  summed exactly at run time, and only the rest - smooth in the cell - is interpolated: the cell's
+  corner data are the full values minus the exact derivatives of its near terms
+  (:func:`tmgym.bodies._polyhedron_kernels.face_jet8` / ``edge_jet8``). The cut through the
+  surface at the edge of the near patch leaves the interpolated remainder an error of about
+  0.2 h^3 / near_radius^2 (per unit G rho), which sets the defaults.
+* The same near lists make the surface function cheap: the signed distance, exact within
+  ``sd_cap`` = near_radius - h_0 sqrt(3)/2 of the surface and clamped to +-sd_cap beyond.
 
-The build measures the largest error against the direct formula at random points of the covered
-region (``FieldGrid.errors``); docs/benchmarks.md records it for the real shape models.
+The build measures the largest error against the direct formula at random points where a marker
+can be (:func:`measure_error`, stored in ``FieldGrid.errors``); docs/benchmarks.md records it for
+the real shape model.
 """
 
 from __future__ import annotations
@@ -42,7 +47,7 @@ from . import _polyhedron_kernels as _pk
 if TYPE_CHECKING:  # pragma: no cover
     from .polyhedron import Polyhedron
 
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2
 _NODE_SLOTS = (0, 1, 2, 3, 7, 8, 9, 19)  # U, gx, gy, gz, Hxy, Hxz, Hyz, Txyz in full_field's layout
 _SQRT3_2 = math.sqrt(3.0) / 2.0
 
@@ -51,12 +56,13 @@ _SQRT3_2 = math.sqrt(3.0) / 2.0
 class FieldGridSpec:
     """Options of the precomputed field. Lengths in metres; None picks a default from the body.
 
-    spacing: level-0 lattice spacing (default mean_radius / 32). near_distance: faces this close to
-    a cell are summed exactly (default = spacing). inner_depth: how far below the surface level 0
-    reaches (default = spacing). band_cells: each level reaches band_cells * its spacing above the
-    surface. max_height: the coarsest level reaches this far above the surface (default 4 *
-    bounding radius). verify_points: random points at which the build measures its error.
-    cache: read and write the disk cache (``$TMGYM_CACHE_DIR`` or ``~/.cache/tmgym``).
+    spacing: level-0 lattice spacing h_0 (default mean_radius / 32). near_radius: faces this close
+    to a level-0 cell centre are summed exactly (default 4.5 h_0). inner_depth: how far below the
+    surface level 0 reaches (default h_0 / 4). far_margin, far_growth: clearance of the coarser
+    levels from the surface, far_margin h_k (h_k / h_0)^far_growth. max_height: how far above the
+    surface the grid reaches (default 1.2 mean radii); beyond it the direct sum is used.
+    verify_points: random points at which the build measures its error. cache: read and write the
+    disk cache (``$TMGYM_CACHE_DIR`` or ``~/.cache/tmgym``).
     """
 
     spacing: float | None = None
@@ -70,8 +76,8 @@ class FieldGridSpec:
 
     def resolved(self, body: "Polyhedron") -> "FieldGridSpec":
         """The spec with every default filled in and every value checked (ValueError names the option)."""
-        h0 = body.mean_radius / 28.0 if self.spacing is None else _positive(self.spacing, "spacing")
-        rn = 4.0 * h0 if self.near_radius is None else _positive(self.near_radius, "near_radius")
+        h0 = body.mean_radius / 32.0 if self.spacing is None else _positive(self.spacing, "spacing")
+        rn = 4.5 * h0 if self.near_radius is None else _positive(self.near_radius, "near_radius")
         din = 0.25 * h0 if self.inner_depth is None else _positive(self.inner_depth, "inner_depth")
         top = 1.2 * body.mean_radius if self.max_height is None else _positive(self.max_height, "max_height")
         if not (math.isfinite(self.far_margin) and self.far_margin >= 1.0):
@@ -302,6 +308,7 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
     cent = np.ascontiguousarray(np.concatenate(cent_of_cell))
     want = np.flatnonzero(radius > 0.0)
     face_ptr_w, faces_near = _faces_near(p, np.ascontiguousarray(cent[want]), radius[want])
+    _sort_lists(p, np.ascontiguousarray(cent[want]), face_ptr_w, faces_near)
     counts = np.zeros(n_cells, dtype=np.int64)
     counts[want] = np.diff(face_ptr_w)
     face_ptr = np.zeros(n_cells + 1, dtype=np.int64)
@@ -328,8 +335,9 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
         node_data = np.concatenate([node_data, priv])
     t_near = time.perf_counter() - t_near
     sd_cent = np.concatenate([lt[5] for lt in lattices])
+    hd_cell = np.concatenate([np.full(np.count_nonzero(lt[3]), _SQRT3_2 * lt[1]) for lt in lattices])
     cell_sign = np.where(sd_cent >= 0.0, 1, -1).astype(np.int8)
-    cell_sign[counts > 0] = 0
+    cell_sign[np.abs(sd_cent) <= hd_cell] = 0  # the cell may straddle the surface
     caps = [levels[0].near_radius - _SQRT3_2 * levels[0].h] + [lv.lo for lv in levels[1:]]
     arrays = dict(
         sd_cap=np.array(max(min(caps), 0.0)),
@@ -495,6 +503,25 @@ def _near_fill(p, centres, radius, buf, counts, lo, hi):
                         buf[i, n] = f
                     n += 1
         counts[i] = n
+
+
+@njit(cache=True)
+def _sort_lists(p, centres, ptr, faces):
+    """Order each cell's near faces by the distance of their centroid from the cell centre."""
+    for i in range(centres.shape[0]):
+        a = ptr[i]
+        b = ptr[i + 1]
+        if b - a < 2:
+            continue
+        d = np.empty(b - a)
+        for m in range(a, b):
+            f = faces[m]
+            d[m - a] = ((p.face_spheres[f, 0] - centres[i, 0]) ** 2 + (p.face_spheres[f, 1] - centres[i, 1]) ** 2
+                        + (p.face_spheres[f, 2] - centres[i, 2]) ** 2)
+        order = np.argsort(d)
+        seg = faces[a:b].copy()
+        for m in range(b - a):
+            faces[a + m] = seg[order[m]]
 
 
 def _near_corner_data(p, near_cells, corners, nodes, node_data, face_ptr, faces, edge_ptr, edges, out):

@@ -81,6 +81,8 @@ def build_arrays(vertices: np.ndarray, faces: np.ndarray, g_rho: float) -> _pk.P
         ang = np.arccos(np.clip(cosang, -1.0, 1.0))
         np.add.at(vertex_pseudo, f[:, k], normals * ang[:, None])
     tri = v[f]
+    centroid = tri.mean(axis=1)
+    spheres = np.concatenate([centroid, np.linalg.norm(tri - centroid[:, None, :], axis=2).max(axis=1)[:, None]], 1)
     lo, hi, child, rng, order = _pk.build_bvh(np.ascontiguousarray(tri.min(axis=1)),
                                               np.ascontiguousarray(tri.max(axis=1)), _pk.LEAF_SIZE)
     empty = _pk.empty_polyhedron_arrays()
@@ -88,7 +90,7 @@ def build_arrays(vertices: np.ndarray, faces: np.ndarray, g_rho: float) -> _pk.P
         g_rho=float(g_rho), vertices=v, faces=f, face_normals=np.ascontiguousarray(normals), face_offsets=offsets,
         face_edges=np.ascontiguousarray(face_edges, dtype=np.int64), edges=np.ascontiguousarray(edges, dtype=np.int64),
         edge_lengths=np.linalg.norm(v[edges[:, 1]] - v[edges[:, 0]], axis=1), edge_dyads=np.ascontiguousarray(edge_dyads),
-        edge_pseudo=edge_pseudo, vertex_pseudo=vertex_pseudo, bvh_lo=lo, bvh_hi=hi, bvh_child=child, bvh_range=rng,
+        edge_pseudo=edge_pseudo, vertex_pseudo=vertex_pseudo, face_spheres=np.ascontiguousarray(spheres), bvh_lo=lo, bvh_hi=hi, bvh_child=child, bvh_range=rng,
         bvh_faces=order)
 
 

@@ -1,0 +1,191 @@
+"""Benchmarks of the polyhedron body (issue #3), printed as Markdown for docs/benchmarks.md.
+
+1. Direct Werner-Scheeres gravity on Castalia (4,092 faces) at N points: tmgym vs polyhedral-gravity
+   (parallel), same points, same threads, same run.
+2. One marker trajectory (e = 0.1, released 100 m above a site at the paper's eq. (11) speed) on
+   Castalia with the precomputed field, vs the same release on the nominal ellipsoid (and with the
+   direct field, for reference). Single thread, medians over sites and repeats.
+3. Per-call cost of gravity and of the surface function near the surface.
+4. The precomputed field: build time, size, and its error against the direct sum.
+
+    .venv/bin/python scripts/bench_polyhedron.py            # full (100,000 points, 24 sites)
+    .venv/bin/python scripts/bench_polyhedron.py --quick    # smaller sizes, for a smoke run
+
+The Castalia grid is read from the cache (~/.cache/tmgym or $TMGYM_CACHE_DIR) or built once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import time
+from pathlib import Path
+
+import numpy as np
+
+SHAPE = Path(__file__).resolve().parents[1].parent / "shared" / "shapes" / "castalia.obj"
+
+
+def _median_time(fn, repeats: int) -> tuple[float, list[float]]:
+    times = []
+    for _ in range(repeats):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return statistics.median(times), times
+
+
+def bench_direct(body, n: int, repeats: int) -> dict:
+    import polyhedral_gravity as pg
+
+    rng = np.random.default_rng(0)
+    lat = rng.uniform(-90, 90, n)
+    lon = rng.uniform(-180, 180, n)
+    pts, nrm = body.surface_point(lat, lon)
+    pts = pts + nrm * np.exp(rng.uniform(np.log(0.01), np.log(500.0), n))[:, None]
+    poly = pg.Polyhedron((body.vertices, body.faces), body.density, integrity_check=pg.PolyhedronIntegrity.DISABLE)
+    ev = pg.GravityEvaluable(poly)
+    body.direct_field(pts[:10])
+    ev(pts[:10], parallel=True)
+    t_ours, ours = [], []
+    t_pg = []
+    for _ in range(repeats):  # interleaved, so both see the same machine load
+        t = time.perf_counter()
+        u, g = body.direct_field(pts)
+        t_ours.append(time.perf_counter() - t)
+        t = time.perf_counter()
+        res = ev(pts, parallel=True)
+        t_pg.append(time.perf_counter() - t)
+    g_ref = np.array([r[1] for r in res])
+    err = float(np.max(np.linalg.norm(g - g_ref, axis=1) / np.linalg.norm(g_ref, axis=1)))
+    m_ours, m_pg = statistics.median(t_ours), statistics.median(t_pg)
+    ratios = [b / a for a, b in zip(t_ours, t_pg)]
+    return {"n": n, "ours_s": m_ours, "pg_s": m_pg, "ratio_median": statistics.median(ratios),
+            "ours_pts_per_s": n / m_ours, "pg_pts_per_s": n / m_pg, "max_rel_diff": err,
+            "all_ours": t_ours, "all_pg": t_pg}
+
+
+def _releases(body, n_sites: int, e: float, height: float):
+    from tmgym.bodies import fibonacci_sites, site_properties
+
+    lat, lon = fibonacci_sites(body, 4 * n_sites)
+    keep = np.abs(lat) < 60.0
+    lat, lon = lat[keep][:n_sites], lon[keep][:n_sites]
+    sp = site_properties(body, lat, lon)
+    speed = (1.0 - e) * np.sqrt(height * sp.normal_gravity / (2.0 * e))  # the paper's eq. (11)
+    return lat, lon, sp.point + height * sp.normal, -speed[:, None] * sp.normal
+
+
+def bench_trajectories(bodies: dict, n_sites: int, repeats: int, e: float = 0.1, height: float = 100.0) -> dict:
+    from tmgym.sim import simulate
+
+    out = {}
+    for name, body in bodies.items():
+        _, _, p0, v0 = _releases(body, n_sites, e, height)
+        simulate(body, p0[0], v0[0], restitution=e)  # compile
+        per = []
+        status = []
+        for i in range(len(p0)):
+            m, _ = _median_time(lambda: simulate(body, p0[i], v0[i], restitution=e), repeats)
+            per.append(m)
+            status.append(simulate(body, p0[i], v0[i], restitution=e).status)
+        out[name] = {"median_s": statistics.median(per), "per_site": per,
+                     "settled": sum(s == "settled" for s in status), "n": len(per)}
+    return out
+
+
+def bench_calls(bodies: dict, n: int = 20000) -> dict:
+    from numba import njit
+
+    from tmgym.bodies import kernel as K
+
+    @njit
+    def g_loop(m, pts):
+        s = 0.0
+        for i in range(pts.shape[0]):
+            gx, gy, gz = K.gravity(m, pts[i, 0], pts[i, 1], pts[i, 2])
+            s += gx
+        return s
+
+    @njit
+    def f_loop(m, pts):
+        s = 0.0
+        for i in range(pts.shape[0]):
+            s += K.surface_function(m, pts[i, 0], pts[i, 1], pts[i, 2])
+        return s
+
+    out = {}
+    rng = np.random.default_rng(1)
+    for name, body in bodies.items():
+        lat = rng.uniform(-60, 60, n)
+        lon = rng.uniform(-180, 180, n)
+        p, nrm = body.surface_point(lat, lon)
+        pts = np.ascontiguousarray(p + nrm * rng.uniform(0.0, 50.0, (n, 1)))
+        m = body.kernel_model()
+        k = n if "direct" not in name else max(200, n // 50)
+        g_loop(m, pts[:2])
+        f_loop(m, pts[:2])
+        tg, _ = _median_time(lambda: g_loop(m, pts[:k]), 3)
+        tf, _ = _median_time(lambda: f_loop(m, pts[:k]), 3)
+        out[name] = {"gravity_us": tg / k * 1e6, "surface_function_us": tf / k * 1e6}
+    return out
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--points", type=int, default=100_000)
+    ap.add_argument("--sites", type=int, default=24)
+    ap.add_argument("--repeats", type=int, default=5)
+    args = ap.parse_args(argv)
+    if args.quick:
+        args.points, args.sites, args.repeats = 10_000, 6, 3
+    if not SHAPE.is_file():
+        raise SystemExit(f"needs the Castalia shape model at {SHAPE}")
+
+    from tmgym._parallel import default_threads
+    from tmgym.bodies import Ellipsoid, Polyhedron
+    from tmgym.bodies.field_grid import FieldGridSpec, load_or_build
+
+    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
+          f"tmgym threads {default_threads()}; load average {os.getloadavg()[0]:.1f}")
+    castalia = Polyhedron.from_file(SHAPE, unit="km", density=3000.0, rotation_period=19 * 3600.0, mean_radius=265.0)
+    t = time.perf_counter()
+    grid = load_or_build(castalia, FieldGridSpec())
+    t_grid = time.perf_counter() - t
+    gridded = castalia.with_field("grid")
+    print(f"\n### Precomputed field (Castalia, default FieldGridSpec)\n\n{grid.summary()}\n"
+          f"load_or_build here: {t_grid:.1f} s; errors vs the direct sum: {grid.errors}; build timings {grid.timings}")
+
+    d = bench_direct(castalia, args.points, args.repeats)
+    print(f"\n### Direct gravity, {d['n']:,} points, Castalia (4,092 faces)\n")
+    print("| code | median s | points/s |\n|---|---:|---:|")
+    print(f"| tmgym `Polyhedron.direct_field` | {d['ours_s']:.3f} | {d['ours_pts_per_s']:,.0f} |")
+    print(f"| polyhedral-gravity 3.3.1, parallel | {d['pg_s']:.3f} | {d['pg_pts_per_s']:,.0f} |")
+    print(f"\nmedian of per-repeat ratios: **{d['ratio_median']:.2f}x**; max rel. difference |g| {d['max_rel_diff']:.1e}; "
+          f"all tmgym {['%.3f' % x for x in d['all_ours']]}, all pg {['%.3f' % x for x in d['all_pg']]}")
+
+    os.environ.setdefault("TMGYM_NUM_THREADS", "1")
+    bodies = {"nominal ellipsoid": Ellipsoid.nominal(), "Castalia, grid": gridded}
+    tr = bench_trajectories(bodies, args.sites, args.repeats)
+    tr_direct = bench_trajectories({"Castalia, direct": castalia}, max(2, args.sites // 6), 1)
+    tr.update(tr_direct)
+    base = tr["nominal ellipsoid"]["median_s"]
+    print(f"\n### One trajectory, e = 0.1, released 100 m above a site at eq. (11) speed (single call, median over "
+          f"sites of the median of {args.repeats} repeats)\n")
+    print("| body | sites | settled | median ms | ratio to ellipsoid |\n|---|---:|---:|---:|---:|")
+    for name, r in tr.items():
+        print(f"| {name} | {r['n']} | {r['settled']} | {r['median_s'] * 1e3:.2f} | {r['median_s'] / base:.1f} |")
+
+    calls = bench_calls({"nominal ellipsoid": Ellipsoid.nominal(), "Castalia, grid": gridded,
+                         "Castalia, direct": castalia})
+    print("\n### Per call, points 0-50 m above the surface (compiled loop)\n")
+    print("| body | gravity us | surface function us |\n|---|---:|---:|")
+    for name, r in calls.items():
+        print(f"| {name} | {r['gravity_us']:.2f} | {r['surface_function_us']:.2f} |")
+
+
+if __name__ == "__main__":
+    main()
