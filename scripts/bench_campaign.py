@@ -10,6 +10,10 @@ campaign — a Fibonacci lattice of sites, the analytic and nominal policies, e 
   before the timings; its start-up is reported apart);
 * ``serial-2t`` (context): the same loop with the simulator's own 2 threads per batch.
 
+The body is built once per body (``setup_s``: for a polyhedron, reading its precomputed field from the disk
+cache, or building it the first time) and reused by every timed run; a Ray run still ships it to its
+workers through the object store, inside the timing.
+
 Every run writes a fresh dataset and all of them must be byte-identical (checked). Throughput is
 trajectories per second of wall time including the driver's writes; the 2-core ideal is twice the
 baseline. From the baseline's cost per trajectory (core-seconds) the script also estimates the
@@ -53,14 +57,14 @@ def digest(root: Path) -> str:
     return h.hexdigest()
 
 
-def timed_run(spec: dict, executor: str, threads: int, workers: int) -> tuple[float, int, str]:
+def timed_run(spec: dict, executor: str, threads: int, workers: int, ctx=None) -> tuple[float, int, str]:
     from agents.campaign import run_campaign
 
     os.environ["TMGYM_NUM_THREADS"] = str(threads)  # the driver's own simulator threads (serial runs)
     root = Path(spec["output_dir"])
     shutil.rmtree(root, ignore_errors=True)
     t = time.perf_counter()
-    s = run_campaign(spec, executor=executor, workers=workers, progress=False)
+    s = run_campaign(spec, executor=executor, workers=workers, progress=False, context=ctx)
     wall = time.perf_counter() - t
     assert s.complete and not s.failures, s
     d = digest(root)
@@ -72,8 +76,12 @@ def bench_body(label: str, body, n_sites: int, releases: int, chunk: int, repeat
                tmp: Path) -> dict:
     spec = bench_spec(body, n_sites, releases, chunk, tmp / label)
     from agents.campaign import load_spec
+    from agents.campaign.runner import build_context
 
     n_traj = load_spec(spec).n_trajectories
+    t = time.perf_counter()
+    ctx = build_context(load_spec(spec))  # the body (and a polyhedron's field, from its cache): once, not timed
+    setup_s = time.perf_counter() - t
     # warm-up: compiled code loaded, the body built (a polyhedron's field read from its cache), Ray workers up
     warm = {**spec, "sites": {"kind": "lattice", "n_sites": 4}, "releases_per_site": min(releases, 20),
             "chunk_size": min(chunk, 20), "output_dir": str(tmp / f"{label}-warm")}
@@ -83,14 +91,14 @@ def bench_body(label: str, body, n_sites: int, releases: int, chunk: int, repeat
     digests = set()
     for _ in range(repeats):  # interleaved, so the machine's load falls on all alike
         for name, ex, th in (("serial-1t", "serial", 1), ("ray", "ray", 1), ("serial-2t", "serial", 2)):
-            wall, n, d = timed_run(spec, ex, th, workers)
+            wall, n, d = timed_run(spec, ex, th, workers, ctx)
             assert n == n_traj
             runs[name].append(wall)
             digests.add(d)
     assert len(digests) == 1, "executors disagree: the datasets differ"
     med = {k: statistics.median(v) for k, v in runs.items()}
     return {"body": label, "sites": n_sites, "policies": 2, "releases_per_site": releases, "chunk_size": chunk,
-            "chunks": n_sites * 2 * -(-releases // chunk), "trajectories": n_traj, "walls_s": runs,
+            "chunks": n_sites * 2 * -(-releases // chunk), "trajectories": n_traj, "setup_s": setup_s, "walls_s": runs,
             "median_s": med, "traj_per_s": {k: n_traj / v for k, v in med.items()},
             "ray_over_serial": med["serial-1t"] / med["ray"],
             "ray_ratios_per_repeat": [s / r for s, r in zip(runs["serial-1t"], runs["ray"])],
@@ -182,13 +190,14 @@ def main() -> None:
           f"({args.workers} CPUs); load average {load0[0]:.1f} -> {results['load_average']['after'][0]:.1f}")
     print("| body | chunks x releases | trajectories | serial 1 thread (traj/s) | local Ray, "
           f"{args.workers} workers (traj/s) | serial, 2 threads (traj/s) | Ray / serial (ideal {args.workers}) | "
-          "per repeat | core-ms per trajectory |")
-    print("|---|---|---:|---:|---:|---:|---:|---|---:|")
+          "per repeat | core-ms per trajectory | body set-up (s) |")
+    print("|---|---|---:|---:|---:|---:|---:|---|---:|---:|")
     for b in results["bodies"]:
         tp = b["traj_per_s"]
         print(f"| {b['body']} | {b['chunks']} x {b['chunk_size']} | {b['trajectories']:,} | {tp['serial-1t']:,.0f} | "
               f"{tp['ray']:,.0f} | {tp['serial-2t']:,.0f} | {b['ray_over_serial']:.2f} | "
-              f"{', '.join(f'{r:.2f}' for r in b['ray_ratios_per_repeat'])} | {1e3 * b['core_s_per_trajectory']:.2f} |")
+              f"{', '.join(f'{r:.2f}' for r in b['ray_ratios_per_repeat'])} | {1e3 * b['core_s_per_trajectory']:.2f} | "
+              f"{b['setup_s']:.1f} |")
     if "oracle_castalia" in results:
         o = results["oracle_castalia"]
         print(f"oracle search on Castalia: {1e3 * o['core_s_per_simulation']:.2f} core-ms per simulation (measured "

@@ -7,7 +7,7 @@
     tmgym-campaign status SPEC
 
 Rerunning ``run`` resumes: written chunks are skipped. Exit status: 0 done, 1 some chunks failed
-(listed, and in <output_dir>/failures.json), 2 refused (bad spec, Ray missing, another spec's
+(listed, and in <output_dir>/_failures.json), 2 refused (bad spec, Ray missing, another spec's
 dataset), 130 interrupted (rerun to resume).
 """
 

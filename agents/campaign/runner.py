@@ -34,7 +34,8 @@ from tqdm.auto import tqdm
 from . import storage
 from .chunks import Chunk, make_chunks, site_coordinates
 from .spec import CampaignSpec, load_spec
-from .worker import CampaignContext, build_body, make_policy_for, run_chunk, set_threads, site_table
+from .worker import (CampaignContext, build_body, cached_context, make_policy_for, run_chunk, set_threads,
+                     site_table)
 
 EXECUTORS = ("ray", "local", "serial")
 RAY_MISSING = ("Ray is not installed. Install the cluster extra (pip install 'tmgym[cluster]', or "
@@ -109,7 +110,7 @@ _WORKER_CTX: CampaignContext | None = None
 def _pool_init(ctx: CampaignContext) -> None:
     global _WORKER_CTX
     set_threads(ctx.threads_per_worker)
-    _WORKER_CTX = ctx
+    _WORKER_CTX = cached_context(ctx.key, lambda: ctx)
 
 
 def _pool_task(fn: ChunkFn, chunk: Chunk) -> pa.Table:
@@ -147,10 +148,10 @@ def _local(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn,
         pool.shutdown(wait=finished, cancel_futures=True)
 
 
-def _ray_task(ctx_holder: list, fn: ChunkFn, chunk: Chunk) -> pa.Table:
+def _ray_task(key: str, ctx_holder: list, fn: ChunkFn, chunk: Chunk) -> pa.Table:
     import ray
 
-    ctx = ray.get(ctx_holder[0])
+    ctx = cached_context(key, lambda: ray.get(ctx_holder[0]))  # fetched once per worker process
     set_threads(ctx.threads_per_worker)
     return fn(ctx, chunk)
 
@@ -177,7 +178,7 @@ def _ray(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, w
             while todo or pending:
                 while todo and len(pending) < 2 * cpus:
                     c = todo.pop()
-                    pending[remote.remote(holder, fn, c)] = c
+                    pending[remote.remote(ctx.key, holder, fn, c)] = c
                 done, _ = ray.wait(list(pending), num_returns=1)
                 for ref in done:
                     c = pending.pop(ref)
@@ -214,13 +215,14 @@ def _interrupt(signum: int, frame: Any) -> None:
 def run_campaign(spec: "CampaignSpec | str | Path", *, executor: str = "ray", address: str | None = None,
                  workers: int | None = None, threads_per_worker: int = 1, progress: bool = True,
                  chunk_fn: ChunkFn = run_chunk, output_dir: "str | Path | None" = None,
-                 max_chunks: int | None = None) -> RunSummary:
+                 max_chunks: int | None = None, context: CampaignContext | None = None) -> RunSummary:
     """Run (or resume) a campaign; see the module docstring.
 
     ``workers``: processes (``local``) or CPUs of the local Ray instance (default: all cores).
     ``threads_per_worker``: simulator threads per chunk (and CPUs per Ray task). ``chunk_fn``: the
     work of one chunk (tests inject failures with it). ``max_chunks``: stop after this many new
-    chunks (a partial run; rerun to go on).
+    chunks (a partial run; rerun to go on). ``context``: a :func:`build_context` of the same spec to
+    reuse (skips building the body again, e.g. between benchmark repeats).
     """
     if executor not in EXECUTORS:
         raise ValueError(f"executor must be one of {list(EXECUTORS)}, got {executor!r}")
@@ -245,7 +247,9 @@ def run_campaign(spec: "CampaignSpec | str | Path", *, executor: str = "ray", ad
                               "address": address, "code_version": storage.code_version(), "skipped": summary.skipped}
     t0 = time.perf_counter()
     if todo:
-        ctx = build_context(spec, threads_per_worker)
+        if context is not None and context.key != spec.result_hash:
+            raise ValueError("context: built for another spec (its result hash differs)")
+        ctx = context if context is not None else build_context(spec, threads_per_worker)
         if not (root / storage.SITES).exists():
             lat, lon = site_coordinates(spec)
             storage.write_sites(root, site_table(ctx.body, lat, lon))

@@ -1,12 +1,14 @@
 """The campaign dataset on disk: Parquet chunk files partitioned by policy and site, and what sits beside them.
 
-Layout of ``output_dir``::
+Layout of ``output_dir`` (the side files start with ``_``, which Parquet readers skip, so
+``pyarrow.dataset.dataset(output_dir, partitioning="hive")`` and ``pandas.read_parquet(output_dir)`` read
+just the episodes)::
 
-    campaign.yaml        the spec as validated (every default filled in)
-    manifest.json        spec hash, code version, body identity, chunk count; written once
-    sites.parquet        per-site geometry and gravity (slope, g, long-end angle, ...)
-    runs.jsonl           one line per ``run``: when, code version, executor, chunks written / failed
-    failures.json        the chunks that failed in the last run, with their errors (absent when none)
+    _campaign.yaml       the spec as validated (every default filled in)
+    _manifest.json       spec hash, code version, body identity, chunk count; written once
+    _sites.parquet       per-site geometry and gravity (slope, g, long-end angle, ...)
+    _runs.jsonl          one line per ``run``: when, code version, executor, chunks written / failed
+    _failures.json       the chunks that failed in the last run, with their errors (absent when none)
     policy=<name>/site=<id>/e<restitution>-b<block>.parquet     one file per chunk (hive partitions)
 
 A chunk file is written to a hidden temporary name in its own folder and renamed into place, so a
@@ -34,11 +36,11 @@ import yaml
 from .chunks import Chunk
 from .spec import CampaignSpec, file_sha256
 
-MANIFEST = "manifest.json"
-SPEC_COPY = "campaign.yaml"
-SITES = "sites.parquet"
-RUN_LOG = "runs.jsonl"
-FAILURES = "failures.json"
+MANIFEST = "_manifest.json"
+SPEC_COPY = "_campaign.yaml"
+SITES = "_sites.parquet"
+RUN_LOG = "_runs.jsonl"
+FAILURES = "_failures.json"
 _TMP_PREFIX = ".tmp-"
 #: The hive partition columns (kept out of the chunk files; pyarrow adds them back on reading).
 PARTITIONING = ds.partitioning(pa.schema([("policy", pa.string()), ("site", pa.int64())]), flavor="hive")

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 import pandas as pd
@@ -66,10 +66,12 @@ def make_policy_for(spec: CampaignSpec, name: str, env_config: Any):
 
 
 class _ProcessCache:
-    """What a worker process keeps between chunks of one campaign: the base env config and the policies."""
+    """What a worker process keeps between chunks of one campaign: the context (its body with the compiled
+    model built once), the base env config and the policies."""
 
     def __init__(self, ctx: CampaignContext):
         self.key = ctx.key
+        self.ctx = ctx
         self.base_config = ctx.spec.base_env_config(ctx.body)
         self.policies: dict[str, Any] = {}
 
@@ -82,6 +84,13 @@ def _cached(ctx: CampaignContext) -> _ProcessCache:
     if _CACHE is None or _CACHE.key != ctx.key:
         _CACHE = _ProcessCache(ctx)
     return _CACHE
+
+
+def cached_context(key: str, load: Callable[[], CampaignContext]) -> CampaignContext:
+    """The context of campaign ``key`` this process already holds, else ``load()`` (e.g. a ray.get) once."""
+    if _CACHE is not None and _CACHE.key == key:
+        return _CACHE.ctx
+    return _cached(load()).ctx
 
 
 def set_threads(n: int) -> None:

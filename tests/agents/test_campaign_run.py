@@ -87,6 +87,16 @@ def test_dataset_layout_and_rows(reference):
     a = df[df.policy == "analytic"].sort_values(["site", "restitution", "release"])
     n = df[df.policy == "nominal"].sort_values(["site", "restitution", "release"])
     np.testing.assert_array_equal(a["release_offset_east_m"].to_numpy(), n["release_offset_east_m"].to_numpy())
+    # standard readers see the same episodes (the side files start with "_", which they skip)
+    import pandas as pd
+    import pyarrow.dataset as pads
+
+    cols = ["policy", "site", "restitution", "release", "cost"]
+    by_pandas = pd.read_parquet(reference)[cols].astype({"policy": str, "site": int})
+    by_arrow = pads.dataset(str(reference), format="parquet", partitioning="hive").to_table().to_pandas()[cols]
+    for other in (by_pandas, by_arrow.astype({"policy": str})):
+        pd.testing.assert_frame_equal(other.sort_values(cols[:4]).reset_index(drop=True),
+                                      df[cols].sort_values(cols[:4]).reset_index(drop=True), check_dtype=False)
     # beside the data: the spec, its hash, the code version, the site table
     manifest = storage.read_manifest(reference)
     assert manifest["spec_hash"] == spec.result_hash and manifest["code_version"]["tmgym"]
