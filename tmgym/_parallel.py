@@ -45,6 +45,9 @@ def run_chunked(kernel: Callable[[int, int], None], n: int, chunk: int | None = 
         return
     if chunk is None:
         chunk = max(1, min(64, n // (4 * threads) or 1))
+    if n <= chunk:  # one chunk: a thread hop would only add latency
+        kernel(0, n)
+        return
     bounds = [(lo, min(n, lo + chunk)) for lo in range(0, n, chunk)]
     futures = [_pool().submit(kernel, lo, hi) for lo, hi in bounds]
     for f in futures:
