@@ -281,6 +281,16 @@ def _summary_table(stats: pd.DataFrame, gains: pd.DataFrame | None) -> list[str]
     return lines
 
 
+def _shown(path: Path) -> str:
+    """A path as shown in a report: relative to the project root when inside it."""
+    from tmgym.envs.config import PROJECT_ROOT
+
+    try:
+        return str(Path(path).resolve().relative_to(PROJECT_ROOT))
+    except ValueError:
+        return str(path)
+
+
 def write_report(spec: "CampaignSpec | str | Path", n_table: int = 10) -> Path:
     """Read the dataset of ``spec`` and write the report (see the module docstring); returns the folder."""
     spec = load_spec(spec)
@@ -320,7 +330,7 @@ def write_report(spec: "CampaignSpec | str | Path", n_table: int = 10) -> Path:
              f"- sites: {spec.n_sites} ({spec.sites.kind}); policies: {', '.join(p.name for p in spec.policies)}; "
              f"restitution: {', '.join(f'{e:g}' for e in spec.restitution)}; {spec.releases_per_site} releases per "
              f"site, policy and e (seed {spec.seed})",
-             f"- dataset: `{root}` — {n_files} of {spec.n_chunks} chunks, {len(df):,} of {spec.n_trajectories:,} "
+             f"- dataset: `{_shown(root)}` — {n_files} of {spec.n_chunks} chunks, {len(df):,} of {spec.n_trajectories:,} "
              f"trajectories" + (f"; {len(failures)} chunks failed in the last run" if failures else ""),
              f"- code: {json.dumps(manifest.get('code_version', {}))}; spec hash {spec.result_hash[:12]}",
              "", "## Per policy (means over sites)", "", *_summary_table(stats, gains), "",

@@ -120,29 +120,70 @@ def _pool_task(fn: ChunkFn, chunk: Chunk) -> pa.Table:
 
 def _local(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, workers: int | None = None,
            **_: Any) -> Iterator[Outcome]:
+    """A process pool; a chunk that raises is resubmitted. A worker that dies breaks the pool and every chunk
+    in flight: those are then rerun one at a time on a new pool, so only the chunk that kills its worker is
+    charged an attempt."""
     n = workers or len(os.sched_getaffinity(0))
     todo = list(reversed(chunks))
-    attempts: dict[str, int] = {}
-    pool = cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
-                                  initializer=_pool_init, initargs=(ctx,))
+    suspects: list[Chunk] = []  # in flight when a worker died: rerun alone to find the one that did it
+    attempts: dict[str, int] = {c.key: 0 for c in chunks}
+
+    def new_pool() -> cf.ProcessPoolExecutor:
+        return cf.ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"),
+                                      initializer=_pool_init, initargs=(ctx,))
+
+    def failed(c: Chunk, exc: BaseException) -> Iterator[Outcome]:
+        attempts[c.key] += 1
+        if attempts[c.key] <= retries:
+            todo.append(c)
+        else:
+            yield Outcome(c, None, *_error_text(exc), attempts=attempts[c.key])
+
+    pool = new_pool()
     pending: dict[cf.Future, Chunk] = {}
+
+    def submit(c: Chunk) -> bool:
+        try:
+            pending[pool.submit(_pool_task, fn, c)] = c
+            return True
+        except cf.process.BrokenProcessPool:  # the pool broke since the last wait
+            return False
+
     finished = False
     try:
-        while todo or pending:
-            while todo and len(pending) < 2 * n:
+        while todo or pending or suspects:
+            ok = True
+            if suspects and not pending:
+                c = suspects.pop()
+                if not (ok := submit(c)):
+                    suspects.append(c)
+            while ok and not suspects and todo and len(pending) < 2 * n:
                 c = todo.pop()
-                attempts[c.key] = attempts.get(c.key, 0) + 1
-                pending[pool.submit(_pool_task, fn, c)] = c
-            done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
-            for fut in done:
-                c = pending.pop(fut)
-                try:
-                    yield Outcome(c, fut.result(), attempts=attempts[c.key])
-                except Exception as exc:  # noqa: BLE001
-                    if attempts[c.key] <= retries:
-                        todo.append(c)
+                if not (ok := submit(c)):
+                    todo.append(c)
+            broken = not ok
+            if pending:
+                done, _ = cf.wait(pending, return_when=cf.FIRST_COMPLETED)
+                alone = len(pending) == 1
+                for fut in done:
+                    c = pending.pop(fut)
+                    try:
+                        table = fut.result()
+                    except cf.process.BrokenProcessPool as exc:
+                        broken = True
+                        if alone:  # it ran by itself: this chunk killed its worker
+                            yield from failed(c, exc)
+                        else:
+                            suspects.append(c)
+                    except Exception as exc:  # noqa: BLE001 - the chunk raised: retried, then reported
+                        yield from failed(c, exc)
                     else:
-                        yield Outcome(c, None, *_error_text(exc), attempts=attempts[c.key])
+                        yield Outcome(c, table, attempts=attempts[c.key] + 1)
+            if broken:  # a worker died: the chunks still pending on this pool are lost with it
+                suspects.extend(pending.values())
+                pending.clear()
+                pool.shutdown(wait=False, cancel_futures=True)
+                pool = new_pool()
         finished = True
     finally:  # interrupted: drop what is queued, do not wait for the chunks in flight
         pool.shutdown(wait=finished, cancel_futures=True)

@@ -227,6 +227,21 @@ def test_a_failing_chunk_is_retried_then_reported_while_the_rest_goes_on(tmp_pat
     assert_same_dataset(reference, root)
 
 
+def crashing_chunk(ctx, chunk):
+    """Chunk BAD_KEY kills its worker process outright (as a segfault or the OOM killer would)."""
+    if chunk.key == BAD_KEY:
+        os._exit(3)
+    return run_chunk(ctx, chunk)
+
+
+def test_a_chunk_that_kills_its_worker_is_found_and_reported_alone(tmp_path, reference):
+    s = run_campaign(tiny(tmp_path, retries=1), executor="local", workers=2, chunk_fn=crashing_chunk, progress=False)
+    assert s.written == 23 and [f["chunk"] for f in s.failures] == [BAD_KEY]  # no chunk in flight with it blamed
+    assert s.failures[0]["attempts"] == 2 and "BrokenProcessPool" in s.failures[0]["error"]
+    for key in storage.written_keys(tmp_path / "tiny"):
+        assert file_digests(tmp_path / "tiny")[f"{key}.parquet"] == file_digests(reference)[f"{key}.parquet"]
+
+
 # --- refusals and Ray as an option -------------------------------------------------------------
 def test_another_spec_cannot_write_into_a_dataset(tmp_path, reference, capsys):
     path = tmp_path / "other.yaml"
