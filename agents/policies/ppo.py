@@ -35,13 +35,15 @@ def vecnormalize_path(model_path: Path) -> Path | None:
     """The VecNormalize statistics that belong to a saved model, if any.
 
     ``ckpt_<N>_steps.zip`` -> ``ckpt_vecnormalize_<N>_steps.pkl`` (CheckpointCallback's names);
-    ``<name>.zip`` -> ``<name>_vecnormalize.pkl``, else ``vecnormalize.pkl`` in its folder.
+    ``<name>.zip`` -> ``<name>_vecnormalize.pkl``, else ``vecnormalize.pkl`` in its folder, else
+    ``<name>/vecnormalize.pkl`` (rl-zoo3's layout).
     """
     m = _CHECKPOINT.match(model_path.stem)
     candidates = []
     if m:
         candidates.append(model_path.with_name(f"{m['prefix']}_vecnormalize_{m['steps']}_steps.pkl"))
-    candidates += [model_path.with_name(f"{model_path.stem}_vecnormalize.pkl"), model_path.with_name(VECNORMALIZE_FILE)]
+    candidates += [model_path.with_name(f"{model_path.stem}_vecnormalize.pkl"), model_path.with_name(VECNORMALIZE_FILE),
+                   model_path.parent / model_path.stem / VECNORMALIZE_FILE]
     return next((p for p in candidates if p.is_file()), None)
 
 

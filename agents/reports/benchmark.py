@@ -20,7 +20,7 @@ import math
 import time
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, Union
 
 import matplotlib
 
@@ -63,7 +63,9 @@ class BenchmarkConfig(BaseModel):
     episodes: int = Field(500, ge=2)
     seed: int = Field(0, ge=0)
     oracle: dict[str, Any] = Field(default_factory=dict)
-    convergence_site: int = Field(0, ge=0)
+    convergence_site: Union[int, Literal["auto"]] = Field(
+        "auto", description="index of the site of the oracle budget study and the rest-point close-up; auto: the "
+                            "site where eq. (11) loses most to the oracle")
     convergence_budgets: list[tuple[int, int]] = Field(default_factory=lambda: [(32, 10), (64, 20), (128, 30)])
 
     @field_validator("spread")
@@ -300,12 +302,13 @@ def plot_learnt(summary: pd.DataFrame, episodes: pd.DataFrame, grid: pd.DataFram
     ratio = (grid["speed_down_mps"] / grid["v_eq11"]).to_numpy()
     lat_u, lon_u = np.unique(grid["lat"]), np.unique(grid["lon"])
     img = ax0.pcolormesh(lon_u, lat_u, ratio.reshape(lat_u.size, lon_u.size), cmap="viridis", shading="nearest")
-    fig.colorbar(img, ax=ax0, label="PPO release speed / eq. (11) speed")
+    fig.colorbar(img, ax=ax0, label="speed / eq. (11)", pad=0.01)
     step = 2
     g2 = grid[(np.isin(grid["lat"], lat_u[::step])) & (np.isin(grid["lon"], lon_u[::step]))]
     q = ax0.quiver(g2["lon"], g2["lat"], 100 * g2["velocity_east_mps"], 100 * g2["velocity_north_mps"], color="w",
                    scale=40, width=0.003)
-    ax0.quiverkey(q, 0.93, 1.03, 2, "lateral release velocity 2 cm/s", labelpos="W", fontproperties={"size": 7})
+    ax0.quiverkey(q, 0.97, 0.04, 2, "2 cm/s", labelpos="W", coordinates="axes", color="w", labelcolor="w",
+                  fontproperties={"size": 8})
     held = summary[["lat", "lon"]].drop_duplicates()
     ax0.scatter(held["lon"], held["lat"], s=30, facecolors="none", edgecolors="r", label="held-out sites")
     ax0.set_xlabel("longitude (deg)")
@@ -451,9 +454,18 @@ def run_benchmark(model_path: str | Path, out_md: Path, config: BenchmarkConfig 
     g_all = {**goals(episodes, summary, pairs_df), "label": "all held-out (site, e)"}
     per_pair = paired_differences(episodes, "ppo", "analytic")
 
+    if cfg.convergence_site == "auto":
+        m = summary[np.isclose(summary["restitution"], cfg.restitution)].pivot_table(
+            index=["lat", "lon"], columns="policy", values="mean_cost")
+        worst = (m["analytic"] - m["oracle"]).idxmax()
+        focus = next(i for i, site in enumerate(sites) if site == worst)
+    else:
+        if not 0 <= cfg.convergence_site < len(sites):
+            raise ValueError(f"convergence_site must be 'auto' or in [0, {len(sites)}), got {cfg.convergence_site}")
+        focus = cfg.convergence_site
     anatomy = analytic_anatomy(env_config, sites, cfg.restitution)
     grid = learned_policy_grid(ppo, env_config, cfg.restitution)
-    conv = oracle_convergence(env_config, sites[cfg.convergence_site], cfg.restitution, cfg.convergence_budgets,
+    conv = oracle_convergence(env_config, sites[focus], cfg.restitution, cfg.convergence_budgets,
                               cfg.episodes, cfg.seed, cfg.oracle_settings())
     run_dir = model_path.parent
     metrics = pd.read_csv(run_dir / "metrics.csv") if (run_dir / "metrics.csv").exists() else pd.DataFrame()
@@ -466,7 +478,7 @@ def run_benchmark(model_path: str | Path, out_md: Path, config: BenchmarkConfig 
         "cost": plots.cost_by_site(summary, fig_dir / "cost_by_site.png"),
         "fig6": plots.fig6_settling_vs_travel(episodes, fig_dir / "fig6_settling_vs_travel.png", cfg.restitution),
         "map": plots.impact_maps(episodes, fig_dir / "impact_map.png", cfg.restitution),
-        "zoom": plots.site_zoom(episodes, fig_dir / "site_zoom.png", *sites[cfg.convergence_site], cfg.restitution),
+        "zoom": plots.site_zoom(episodes, fig_dir / "site_zoom.png", *sites[focus], cfg.restitution),
         "learnt": plot_learnt(summary, episodes, grid, cfg.restitution, fig_dir / "what_ppo_learnt.png"),
         "anatomy": plot_anatomy(anatomy, fig_dir / "analytic_anatomy.png"),
         "convergence": plot_convergence(conv, fig_dir / "oracle_convergence.png"),
@@ -482,10 +494,10 @@ def run_benchmark(model_path: str | Path, out_md: Path, config: BenchmarkConfig 
 
     result = {"goals": {"main": g_main, "spread": g_spread, "all": g_all}, "training": train_summary,
               "timings_s": {**timings, "benchmark_evaluation": t_eval, "benchmark_total": t_total},
-              "config": cfg.model_dump(), "model": str(model_path), "sites": sites}
+              "config": cfg.model_dump(), "model": str(model_path), "sites": sites, "focus_site": focus}
     (fig_dir / "summary.json").write_text(json.dumps(result, indent=1, default=float))
     out_md.write_text(_report_text(cfg, result, summary, per_pair, anatomy, grid, conv, tcfg, curve_baselines,
-                                   metrics, figs, out_md, command))
+                                   metrics, figs, out_md, command, episodes))
     return result
 
 
@@ -494,8 +506,9 @@ def _rel(path: Path, base: Path) -> str:
 
 
 def _report_text(cfg, result, summary, per_pair, anatomy, grid, conv, tcfg, curve_baselines, metrics, figs,
-                 out_md: Path, command: str) -> str:
+                 out_md: Path, command: str, episodes: pd.DataFrame) -> str:
     base = out_md.parent
+    sites = result["sites"]
     g = result["goals"]
     gm, gs = g["main"], g["spread"]
     tr = result["training"]
@@ -579,7 +592,7 @@ def _report_text(cfg, result, summary, per_pair, anatomy, grid, conv, tcfg, curv
     r_rest = (rest["v_time_optimal"] / rest["v_eq11"]) if len(rest) else rot["v_time_optimal"] * np.nan
     r_rot = rot["v_time_optimal"] / rot["v_eq11"]
     dev = float(max(np.abs(r_rest - 1).max() if len(rest) else 0.0, np.abs(r_rot - 1).max()))
-    t_gain = float(((rot["t_sim_eq11"] - rot["t_sim_optimal"]) / rot["t_sim_eq11"]).max())
+    t_gain = float((rot["t_sim_eq11"] - rot["t_sim_optimal"]).max())
     verdict = ("so on its own objective the formula is as good as exact here" if dev < 0.02 else
                "so even on its own objective the formula is off")
     w(f"2. **Gravity falls off over the drop.** The release point is 100 m above a body of mean radius 265 m, "
@@ -587,7 +600,7 @@ def _report_text(cfg, result, summary, per_pair, anatomy, grid, conv, tcfg, curv
       "(noise-free, the formula's own objective) the simulated optimum speed is within "
       f"{100 * dev:.1f}% of eq. (11) at every held-out site (mean ratio {r_rest.mean():.3f} on the ellipsoid "
       f"at rest, {r_rot.mean():.3f} on the rotating body), and using it instead of eq. (11) saves at most "
-      f"{100 * t_gain:.2f}% of the settling time; eq. (12) predicts {rot['t_eq12'].mean() / 60:.2f} min where "
+      f"{t_gain:.2g} s of the {rot['t_sim_eq11'].mean():.0f} s settling time; eq. (12) predicts {rot['t_eq12'].mean() / 60:.2f} min where "
       f"the simulation gives {rot['t_sim_eq11'].mean() / 60:.2f} min — {verdict}. The slower fall high up and "
       "the minimum's flatness (the settling time changes to second order with the speed) leave little to gain "
       "from the speed alone on this count; the objective (1.) is what moves the optimum.")
@@ -617,6 +630,8 @@ def _report_text(cfg, result, summary, per_pair, anatomy, grid, conv, tcfg, curv
     w(f"![anatomy of the analytic release]({_rel(figs['anatomy'], base)})\n")
     w("## What the agent learnt\n")
     g_speed = grid["speed_down_mps"] / grid["v_eq11"]
+    first = episodes[np.isclose(episodes["restitution"], cfg.restitution)].groupby("policy")["first_impact_east_m"]
+    orc_first, ppo_first = first.get_group("oracle"), first.get_group("ppo")
     ppo_rest = np.hypot(grid["rest_east_m"], grid["rest_north_m"])
     an_rest = np.hypot(grid["analytic_rest_east_m"], grid["analytic_rest_north_m"])
     equator = grid["lat"].abs() <= 20
@@ -633,17 +648,22 @@ def _report_text(cfg, result, summary, per_pair, anatomy, grid, conv, tcfg, curv
       f"{ppo_rest.median():.1f} m from the target, the eq. (11) markers {an_rest.median():.1f} m. The bottom "
       "panels show the same with noise, per held-out site (means of 500 releases): eq. (11)'s marker lands a "
       "little east of the target and keeps bouncing east; PPO's and the oracle's come to rest near the "
-      "target. (The oracle lands further east and arrives with a stronger westward velocity that carries it "
-      "back: release offset and lateral velocity trade against each other, so the optimum is a valley rather "
-      "than a point.)\n")
+      f"target. The oracle gets there another way at some sites — its mean first impact is "
+      f"{orc_first.mean():+.1f} m east of the target (PPO's {ppo_first.mean():+.1f} m), with a mean westward "
+      f"release velocity of {-100 * orc_main['velocity_east_mps'].mean():.1f} cm/s (PPO's "
+      f"{-100 * ppo_main['velocity_east_mps'].mean():.1f} cm/s) that carries it back: offset and lateral velocity "
+      "trade against each other, so the optimum is a valley rather than a point.\n")
     w(f"![what PPO learnt]({_rel(figs['learnt'], base)})\n")
     w(f"![rest points at one site]({_rel(figs['zoom'], base)})\n")
     w(f"The paper's Fig. 6 and Fig. 4 for the same releases (e = {cfg.restitution:g}):\n")
     w(f"![Fig. 6]({_rel(figs['fig6'], base)})\n")
     w(f"![Fig. 4]({_rel(figs['map'], base)})\n")
     w("## How good is the oracle?\n")
-    w("The oracle's cost on fresh releases against its search budget at one site (gain over eq. (11), paired; "
-      "the budget used above is marked in the config):\n")
+    o = cfg.oracle_settings()
+    w(f"The oracle's cost on fresh releases against its search budget at one site, "
+      f"({sites[result['focus_site']][0]:.1f}, {sites[result['focus_site']][1]:.1f}) at e = {cfg.restitution:g}"
+      f"{', the held-out site where eq. (11) loses most' if cfg.convergence_site == 'auto' else ''} "
+      f"(gain over eq. (11), paired; the benchmark uses {o.samples} x {o.iterations}):\n")
     w("| samples x generations | releases simulated | search time (s) | cost on its sample | cost on fresh releases | gain over eq. (11) |")
     w("|---|---|---|---|---|---|")
     for r in conv.itertuples(index=False):
@@ -672,11 +692,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model", type=Path, required=True, help="PPO model .zip (from tmgym-train)")
     ap.add_argument("--config", default="nominal", help="configs/benchmark name or YAML")
     ap.add_argument("--out", type=Path, default=Path("reports/benchmark.md"))
+    ap.add_argument("--work-dir", type=Path, default=None,
+                    help="where finished batches and the oracle cache are kept (default: beside the model)")
     ap.add_argument("--no-progress", action="store_true")
     args = ap.parse_args(argv)
     try:
         cfg = load_benchmark_config(args.config)
-        result = run_benchmark(args.model, args.out, cfg, progress=not args.no_progress,
+        result = run_benchmark(args.model, args.out, cfg, work_dir=args.work_dir, progress=not args.no_progress,
                                command=f"python -m agents.reports.benchmark --model {args.model}")
     except (ValueError, FileNotFoundError) as exc:
         print(f"benchmark: error: {exc}")

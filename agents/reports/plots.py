@@ -132,24 +132,30 @@ def site_zoom(episodes: pd.DataFrame, path: Path, lat: float, lon: float, restit
 
 
 def cost_by_site(summary: pd.DataFrame, path: Path) -> Path:
-    """Mean cost per site and policy with 95% confidence intervals (1.96 standard errors)."""
+    """Mean cost per site and policy with 95% confidence intervals (1.96 standard errors), a row per restitution."""
     s = summary.copy()
-    s["site"] = [f"{_site_label(a, b)}\ne={e:g}" for a, b, e in zip(s["lat"], s["lon"], s["restitution"])]
-    sites = list(dict.fromkeys(s["site"]))
     policies = list(dict.fromkeys(s["policy"]))
     colours = policy_colours(policies)
+    rests = list(dict.fromkeys(s["restitution"]))
+    n_max = max(len(s[s["restitution"] == e][["lat", "lon"]].drop_duplicates()) for e in rests)
     width = 0.8 / len(policies)
-    fig, ax = plt.subplots(figsize=(max(6.0, 0.75 * len(sites) * max(1, len(policies) / 2.5)), 4.2),
-                           constrained_layout=True)
-    x = np.arange(len(sites))
-    for k, pol in enumerate(policies):
-        d = s[s["policy"] == pol].set_index("site").reindex(sites)
-        ax.errorbar(x + (k - (len(policies) - 1) / 2) * width, d["mean_cost"], yerr=1.96 * d["sem_cost"], fmt="o",
-                    ms=4, capsize=2, color=colours[pol], label=pol)
-    ax.set_xticks(x)
-    ax.set_xticklabels(sites, fontsize=7)
-    ax.set_ylabel("mean cost (= -reward), 95% CI")
-    ax.set_title("Mean cost per site and policy")
-    ax.grid(alpha=0.3, axis="y")
-    ax.legend(fontsize=8)
+    fig, axes = plt.subplots(len(rests), 1, figsize=(max(6.0, 0.62 * n_max + 1.5), 2.9 * len(rests)), squeeze=False,
+                             constrained_layout=True)
+    for ax, e in zip(axes[:, 0], rests):
+        d_e = s[s["restitution"] == e]
+        sites = list(dict.fromkeys(zip(d_e["lat"], d_e["lon"])))
+        x = np.arange(len(sites))
+        for k, pol in enumerate(policies):
+            d = d_e[d_e["policy"] == pol].set_index(["lat", "lon"]).reindex(sites)
+            ax.errorbar(x + (k - (len(policies) - 1) / 2) * width, d["mean_cost"], yerr=1.96 * d["sem_cost"], fmt="o",
+                        ms=4, capsize=2, color=colours[pol], label=pol)
+        ax.set_xticks(x)
+        ax.set_xticklabels([_site_label(a, b) for a, b in sites], fontsize=7)
+        ax.set_xlim(-0.6, max(len(sites), n_max) - 0.4)
+        ax.set_ylabel("mean cost, 95% CI")
+        ax.set_title(f"e = {e:g}", fontsize=9)
+        ax.grid(alpha=0.3, axis="y")
+    axes[0, 0].legend(fontsize=7, ncol=len(policies))
+    axes[-1, 0].set_xlabel("site (lat, lon), deg")
+    fig.suptitle("Mean cost (= -reward) per site and policy")
     return _save(fig, path)

@@ -11,5 +11,5 @@ oracle:                        # agents.policies.OracleSettings: CMA-ES on commo
   samples: 128
   population: 12
   iterations: 30
-convergence_site: 0            # index of the site of the oracle's budget study
+convergence_site: auto         # site of the oracle budget study and the close-up (auto: where eq. (11) loses most)
 convergence_budgets: [[32, 10], [64, 20], [128, 30], [256, 30]]   # [samples, generations]

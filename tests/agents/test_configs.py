@@ -35,3 +35,27 @@ def test_unknown_and_out_of_range_keys_are_named():
         load_train_config("nonexistent")
     with pytest.raises(ValueError, match="spread"):
         load_benchmark_config("nominal", spread=[0.1, 1.0])
+
+
+def test_rl_zoo3_export_carries_the_same_settings():
+    import torch.nn as nn
+    import yaml
+
+    from agents.zoo import zoo_command, zoo_env_kwargs, zoo_hyperparams
+
+    cfg = load_train_config("ppo_short")
+    exported = yaml.safe_load(yaml.safe_dump(zoo_hyperparams(cfg)))
+    s = exported["tmgym/TMRelease-v0"]
+    ppo = cfg.ppo_kwargs()
+    for key in ("n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda", "clip_range", "ent_coef", "vf_coef",
+                "max_grad_norm"):
+        assert s[key] == ppo[key], key
+    assert s["n_envs"] == cfg.n_envs and s["n_timesteps"] == cfg.n_timesteps
+    assert eval(s["policy_kwargs"], {"nn": nn}) == cfg.policy_kwargs.to_sb3()  # rl-zoo3 evals it the same way
+    assert eval(s["normalize"])["norm_obs"] is True
+    # the env kwargs rebuild the training environment
+    from tmgym.envs.config import load_config
+
+    kwargs = {k: eval(v) for k, v in (item.split(":", 1) for item in zoo_env_kwargs(cfg))}
+    assert load_config(kwargs.pop("config"), **kwargs) == cfg.env_config()
+    assert "--gym-packages" in zoo_command(cfg, "x.yml")
