@@ -1,4 +1,4 @@
-# PPO on the nominal ellipsoid, long: ~25 min on the 2-core machine (1.5 M releases).
+# PPO on the nominal ellipsoid, long: 1.5 M releases, about 20 min on the 2-core machine (18.5 min measured).
 # The main job uses ppo_short (250 k releases, a few minutes); this one trains 5x longer with a wider
 # net, a larger batch and a decaying learning rate, for the last few per cent of the gap to the oracle:
 #   tmgym-train --config ppo_long --run-dir runs/ppo_long
