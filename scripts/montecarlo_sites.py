@@ -1,9 +1,9 @@
-"""Main job until the agents land: a Monte Carlo of marker releases at a few sites of the nominal body.
+"""A quick look at the simulator: a Monte Carlo of marker releases at a few sites of the nominal body.
 
 Prints a per-site summary table and writes the paper's Fig. 6 (settling time against the
 distance travelled from the first impact) as ``reports/demo/fig6_scatter.png``.
 
-    .venv/bin/python scripts/demo.py [--releases 300] [--out reports/demo]
+    .venv/bin/python scripts/montecarlo_sites.py [--releases 300] [--out reports/demo]
 """
 
 from __future__ import annotations
