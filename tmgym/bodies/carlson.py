@@ -55,20 +55,9 @@ def carlson_rd(x: float, y: float, z: float) -> float:
         y = 0.25 * (y + lam)
         z = 0.25 * (z + lam)
         ave = 0.2 * (x + y + 3.0 * z)
-        dx = (ave - x) / ave
-        dy = (ave - y) / ave
-        dz = (ave - z) / ave
-        if max(abs(dx), abs(dy), abs(dz)) < _RD_TOL:
+        if max(abs(ave - x), abs(ave - y), abs(ave - z)) < _RD_TOL * ave:
             break
-    ea = dx * dy
-    eb = dz * dz
-    ec = ea - eb
-    ed = ea - 6.0 * eb
-    ee = ed + ec + ec
-    series = 1.0 + ed * (-3.0 / 14.0 + 9.0 / 88.0 * ed - 9.0 / 52.0 * dz * ee) + dz * (
-        ee / 6.0 + dz * (-9.0 / 22.0 * ec + dz * 3.0 / 26.0 * ea)
-    )
-    return 3.0 * acc + fac * series / (ave * math.sqrt(ave))
+    return _rd_series(x, y, z, acc, fac)
 
 
 @njit(cache=True, fastmath=False)
