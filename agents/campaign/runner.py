@@ -45,10 +45,10 @@ ChunkFn = Callable[[CampaignContext, Chunk], pa.Table]
 
 @dataclass
 class Outcome:
-    """What came back for one chunk: its table, or the error of its last attempt."""
+    """What came back for one chunk: its encoded Parquet file, or the error of its last attempt."""
 
     chunk: Chunk
-    table: pa.Table | None
+    data: bytes | None
     error: str | None = None
     detail: str | None = None
     attempts: int = 1
@@ -93,11 +93,16 @@ def _error_text(exc: BaseException) -> tuple[str, str]:
 
 
 # --- executors ----------------------------------------------------------------------------------
+def _work(fn: ChunkFn, ctx: CampaignContext, chunk: Chunk) -> bytes:
+    """A chunk's work as a worker does it: run it, encode its file (so the driver only writes bytes)."""
+    return storage.encode_chunk(chunk, fn(ctx, chunk))
+
+
 def _serial(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, **_: Any) -> Iterator[Outcome]:
     for chunk in chunks:
         for attempt in range(1, retries + 2):
             try:
-                yield Outcome(chunk, fn(ctx, chunk), attempts=attempt)
+                yield Outcome(chunk, _work(fn, ctx, chunk), attempts=attempt)
                 break
             except Exception as exc:  # noqa: BLE001 - reported, the others go on
                 if attempt > retries:
@@ -113,9 +118,9 @@ def _pool_init(ctx: CampaignContext) -> None:
     _WORKER_CTX = cached_context(ctx.key, lambda: ctx)
 
 
-def _pool_task(fn: ChunkFn, chunk: Chunk) -> pa.Table:
+def _pool_task(fn: ChunkFn, chunk: Chunk) -> bytes:
     assert _WORKER_CTX is not None, "worker not initialised"
-    return fn(_WORKER_CTX, chunk)
+    return _work(fn, _WORKER_CTX, chunk)
 
 
 def _local(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, workers: int | None = None,
@@ -168,7 +173,7 @@ def _local(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn,
                 for fut in done:
                     c = pending.pop(fut)
                     try:
-                        table = fut.result()
+                        data = fut.result()
                     except cf.process.BrokenProcessPool as exc:
                         broken = True
                         if alone:  # it ran by itself: this chunk killed its worker
@@ -178,7 +183,7 @@ def _local(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn,
                     except Exception as exc:  # noqa: BLE001 - the chunk raised: retried, then reported
                         yield from failed(c, exc)
                     else:
-                        yield Outcome(c, table, attempts=attempts[c.key] + 1)
+                        yield Outcome(c, data, attempts=attempts[c.key] + 1)
             if broken:  # a worker died: the chunks still pending on this pool are lost with it
                 suspects.extend(pending.values())
                 pending.clear()
@@ -189,12 +194,12 @@ def _local(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn,
         pool.shutdown(wait=finished, cancel_futures=True)
 
 
-def _ray_task(key: str, ctx_holder: list, fn: ChunkFn, chunk: Chunk) -> pa.Table:
+def _ray_task(key: str, ctx_holder: list, fn: ChunkFn, chunk: Chunk) -> bytes:
     import ray
 
     ctx = cached_context(key, lambda: ray.get(ctx_holder[0]))  # fetched once per worker process
     set_threads(ctx.threads_per_worker)
-    return fn(ctx, chunk)
+    return _work(fn, ctx, chunk)
 
 
 def _ray(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, workers: int | None = None,
@@ -301,8 +306,8 @@ def run_campaign(spec: "CampaignSpec | str | Path", *, executor: str = "ray", ad
         old_term = signal.signal(signal.SIGTERM, _interrupt) if in_main else None  # SIGTERM stops as Ctrl-C does
         try:
             for out in _RUN[executor](ctx, todo, spec.retries, chunk_fn, workers=workers, address=address):
-                if out.table is not None:
-                    storage.write_chunk(root, out.chunk, out.table)
+                if out.data is not None:
+                    storage.write_encoded(root, out.chunk, out.data)
                     summary.written += 1
                     summary.trajectories += out.chunk.n_releases
                 else:

@@ -84,14 +84,27 @@ def _atomic_write(path: Path, write) -> None:
             tmp.unlink()
 
 
-def write_chunk(root: Path, chunk: Chunk, table: pa.Table) -> Path:
-    """Write one chunk's rows atomically under its final name; the chunk's fields go in the file metadata."""
+def encode_chunk(chunk: Chunk, table: pa.Table) -> bytes:
+    """One chunk's rows as the bytes of its Parquet file (the chunk's fields in the file metadata).
+
+    Workers encode, so the driver only moves bytes to disk."""
     meta = dict(table.schema.metadata or {})
     meta[b"tmgym.chunk"] = json.dumps(chunk.as_dict(), sort_keys=True).encode()
-    table = table.replace_schema_metadata(meta)
+    buf = pa.BufferOutputStream()
+    pq.write_table(table.replace_schema_metadata(meta), buf, compression="zstd", use_dictionary=["status"])
+    return buf.getvalue().to_pybytes()
+
+
+def write_encoded(root: Path, chunk: Chunk, data: bytes) -> Path:
+    """Write a chunk's encoded file atomically under its final name."""
     path = chunk_path(root, chunk)
-    _atomic_write(path, lambda tmp: pq.write_table(table, tmp, compression="zstd"))
+    _atomic_write(path, lambda tmp: tmp.write_bytes(data))
     return path
+
+
+def write_chunk(root: Path, chunk: Chunk, table: pa.Table) -> Path:
+    """Encode and write one chunk's rows (see :func:`encode_chunk`, :func:`write_encoded`)."""
+    return write_encoded(root, chunk, encode_chunk(chunk, table))
 
 
 def written_keys(root: Path) -> set[str]:
