@@ -139,9 +139,11 @@ def main(argv=None) -> None:
     ap.add_argument("--points", type=int, default=100_000)
     ap.add_argument("--sites", type=int, default=24)
     ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--direct-repeats", type=int, default=3, help="repeats of the (slow) direct-gravity comparison")
+    ap.add_argument("--skip", nargs="*", default=[], choices=["direct", "trajectories", "calls"])
     args = ap.parse_args(argv)
     if args.quick:
-        args.points, args.sites, args.repeats = 10_000, 6, 3
+        args.points, args.sites, args.repeats, args.direct_repeats = 10_000, 6, 3, 2
     if not SHAPE.is_file():
         raise SystemExit(f"needs the Castalia shape model at {SHAPE}")
 
@@ -157,17 +159,33 @@ def main(argv=None) -> None:
     t_grid = time.perf_counter() - t
     gridded = castalia.with_field("grid")
     print(f"\n### Precomputed field (Castalia, default FieldGridSpec)\n\n{grid.summary()}\n"
-          f"load_or_build here: {t_grid:.1f} s; errors vs the direct sum: {grid.errors}; build timings {grid.timings}")
+          f"load_or_build here: {t_grid:.1f} s; errors vs the direct sum: {grid.errors}", flush=True)
 
-    d = bench_direct(castalia, args.points, args.repeats)
+    if "direct" not in args.skip:
+        _print_direct(bench_direct(castalia, args.points, args.direct_repeats))
+    if "trajectories" not in args.skip:
+        _print_trajectories(castalia, gridded, args)
+    if "calls" not in args.skip:
+        calls = bench_calls({"nominal ellipsoid": Ellipsoid.nominal(), "Castalia, grid": gridded,
+                             "Castalia, direct": castalia})
+        print("\n### Per call, points 0-50 m above the surface (compiled loop, one thread)\n")
+        print("| body | gravity us | surface function us |\n|---|---:|---:|")
+        for name, r in calls.items():
+            print(f"| {name} | {r['gravity_us']:.2f} | {r['surface_function_us']:.2f} |")
+
+
+def _print_direct(d: dict) -> None:
     print(f"\n### Direct gravity, {d['n']:,} points, Castalia (4,092 faces)\n")
     print("| code | median s | points/s |\n|---|---:|---:|")
     print(f"| tmgym `Polyhedron.direct_field` | {d['ours_s']:.3f} | {d['ours_pts_per_s']:,.0f} |")
     print(f"| polyhedral-gravity 3.3.1, parallel | {d['pg_s']:.3f} | {d['pg_pts_per_s']:,.0f} |")
     print(f"\nmedian of per-repeat ratios: **{d['ratio_median']:.2f}x**; max rel. difference |g| {d['max_rel_diff']:.1e}; "
-          f"all tmgym {['%.3f' % x for x in d['all_ours']]}, all pg {['%.3f' % x for x in d['all_pg']]}")
+          f"all tmgym {['%.3f' % x for x in d['all_ours']]}, all pg {['%.3f' % x for x in d['all_pg']]}", flush=True)
 
-    os.environ.setdefault("TMGYM_NUM_THREADS", "1")
+
+def _print_trajectories(castalia, gridded, args) -> None:
+    from tmgym.bodies import Ellipsoid
+
     bodies = {"nominal ellipsoid": Ellipsoid.nominal(), "Castalia, grid": gridded}
     tr = bench_trajectories(bodies, args.sites, args.repeats)
     tr_direct = bench_trajectories({"Castalia, direct": castalia}, max(2, args.sites // 6), 1)
@@ -177,14 +195,8 @@ def main(argv=None) -> None:
           f"sites of the median of {args.repeats} repeats)\n")
     print("| body | sites | settled | median ms | ratio to ellipsoid |\n|---|---:|---:|---:|---:|")
     for name, r in tr.items():
-        print(f"| {name} | {r['n']} | {r['settled']} | {r['median_s'] * 1e3:.2f} | {r['median_s'] / base:.1f} |")
-
-    calls = bench_calls({"nominal ellipsoid": Ellipsoid.nominal(), "Castalia, grid": gridded,
-                         "Castalia, direct": castalia})
-    print("\n### Per call, points 0-50 m above the surface (compiled loop)\n")
-    print("| body | gravity us | surface function us |\n|---|---:|---:|")
-    for name, r in calls.items():
-        print(f"| {name} | {r['gravity_us']:.2f} | {r['surface_function_us']:.2f} |")
+        print(f"| {name} | {r['n']} | {r['settled']} | {r['median_s'] * 1e3:.2f} | {r['median_s'] / base:.1f} |",
+              flush=True)
 
 
 if __name__ == "__main__":
