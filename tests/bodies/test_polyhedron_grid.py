@@ -137,3 +137,87 @@ def test_gridded_body_in_the_engine_model(body, gridded):
 def test_bad_grid_options(body, kw, match):
     with pytest.raises(ValueError, match=match):
         FieldGridSpec(**kw).resolved(body)
+
+
+SLOTS = [0, 1, 2, 3, 7, 8, 9, 19]  # U, Ux, Uy, Uz, Uxy, Uxz, Uyz, Uxyz in full_field's layout
+
+
+def test_full_field_derivatives_against_finite_differences(body):
+    p = body.arrays._replace(g_rho=1.0)
+    out = np.empty(20)
+
+    def full(x):
+        pk.full_field(p, *x, out)
+        return out.copy()
+
+    h = 1e-3
+    for x in (np.array([300.0, 40.0, 20.0]), np.array([-100.0, 50.0, -30.0]), np.array([900.0, -300.0, 200.0])):
+        f0 = full(x)
+        d = [(full(x + h * e) - full(x - h * e)) / (2 * h) for e in np.eye(3)]
+        np.testing.assert_allclose([d[0][0], d[1][0], d[2][0]], f0[1:4], rtol=1e-7)  # grad U
+        np.testing.assert_allclose([d[1][1], d[2][1], d[2][2]], f0[[7, 8, 9]], rtol=1e-6, atol=1e-9)  # mixed H
+        assert abs(d[2][7] - f0[19]) < 1e-6 * np.abs(f0[10:]).max()  # U_xyz = d/dz U_xy
+        inside = round(float(body.winding_number(x)))
+        assert abs(f0[4] + f0[5] + f0[6] + 4.0 * np.pi * inside) < 1e-9  # trace of H: -4 pi inside, 0 outside
+        pk.full_field8(p, *x, out[:8])
+        np.testing.assert_allclose(out[:8], f0[SLOTS], rtol=1e-12, atol=1e-15)
+
+
+def test_term_jets_sum_to_the_full_field_and_match_finite_differences(body):
+    p = body.arrays._replace(g_rho=1.0)
+    s = pk.make_scratch()
+    out = np.empty(20)
+    ref = np.empty(20)
+    faces = np.arange(len(body.faces))
+    edges = np.arange(len(p.edges))
+    x = body.surface_point(20.0, 30.0)[0] * 1.01
+    pk.terms_jet(p, faces, edges, *x, out, s)
+    pk.full_field(p, *x, ref)
+    # term by term derivatives are not the Werner-Scheeres sums, but over the closed mesh they agree
+    np.testing.assert_allclose(out, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
+    sub_f = faces[:7]
+    sub_e = edges[:11]
+
+    def jet(y):
+        pk.terms_jet(p, sub_f, sub_e, *y, out, s)
+        return out.copy()
+
+    j0 = jet(x)
+    h = 1e-4
+    d = [(jet(x + h * e) - jet(x - h * e)) / (2 * h) for e in np.eye(3)]
+    np.testing.assert_allclose([d[0][0], d[1][0], d[2][0]], j0[1:4], rtol=1e-7)
+    np.testing.assert_allclose([d[1][1], d[2][1], d[2][2]], j0[[7, 8, 9]], rtol=1e-6)
+    assert abs(d[2][7] - j0[19]) < 1e-6 * abs(j0[19]) + 1e-12
+    # the 8-slot jets used by the build give the same numbers
+    o8 = np.zeros(8)
+    for e in sub_e:
+        pk.edge_jet8(p, e, *x, o8)
+    for f in sub_f:
+        pk.face_jet8(p, f, *x, o8)
+    np.testing.assert_allclose(o8, j0[SLOTS], rtol=1e-11, atol=1e-14)
+    # and near_terms (run time) the same potential and gradient
+    q = p._replace(cell_face_ptr=np.array([0, len(sub_f)]), cell_faces=sub_f.astype(np.int32),
+                   cell_edge_ptr=np.array([0, len(sub_e)]), cell_edges=sub_e.astype(np.int32))
+    np.testing.assert_allclose(pk.near_terms(q, 0, *x), j0[:4], rtol=1e-12)
+
+
+def test_hermite_cell_reproduces_a_tricubic_exactly():
+    h = 2.0
+    o = np.array([1.0, -2.0, 0.5])
+
+    def f(x, y, z):  # a tricubic and its Hermite data
+        return (x**3 * y**2 * z - 2 * x * y**3 + z**3 * x + y**2 * z**3,
+                3 * x**2 * y**2 * z - 2 * y**3 + z**3, 2 * x**3 * y * z - 6 * x * y**2 + 2 * y * z**3,
+                x**3 * y**2 + 3 * z**2 * x + 3 * y**2 * z**2, 6 * x**2 * y * z - 6 * y**2, 3 * x**2 * y**2 + 3 * z**2,
+                2 * x**3 * y + 6 * y * z**2, 6 * x**2 * y)
+
+    data = [f(*(o + h * np.array([c & 1, (c >> 1) & 1, (c >> 2) & 1]))) for c in range(8)]
+    p = pk.empty_polyhedron_arrays()._replace(cell_corners=np.arange(8, dtype=np.int32)[None, :],
+                                              node_data=np.array(data, dtype=np.float32))
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        u = rng.random(3)
+        val = np.array(pk.hermite_eval(p, 0, h, *u))
+        ex = np.array(f(*(o + h * u))[:4])
+        # float32 node storage limits this to ~1e-7 relative
+        np.testing.assert_allclose(val, ex, rtol=2e-6, atol=2e-6 * np.abs(ex).max())

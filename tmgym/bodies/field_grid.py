@@ -48,7 +48,6 @@ if TYPE_CHECKING:  # pragma: no cover
     from .polyhedron import Polyhedron
 
 FORMAT_VERSION = 2
-_NODE_SLOTS = (0, 1, 2, 3, 7, 8, 9, 19)  # U, gx, gy, gz, Hxy, Hxz, Hyz, Txyz in full_field's layout
 _SQRT3_2 = math.sqrt(3.0) / 2.0
 
 
