@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -88,6 +89,39 @@ def simulate_batch(body: Body, positions, velocities, restitution=0.1, *, fricti
     return BatchResult.from_outputs(out, record_trajectory)
 
 
+@functools.lru_cache(maxsize=64)
+def _params(scale_height, max_time, rtol, atol, max_step, escape_radius, impact_tolerance, max_steps) -> SimParams:
+    """Validated engine settings (cached: most runs reuse a handful of settings)."""
+    return SimParams(
+        scale_height=_positive(scale_height, "scale_height"),
+        max_time=_positive(max_time, "max_time"),
+        rtol=_positive(rtol, "rtol", 1e-3),
+        atol=_positive(atol, "atol"),
+        max_step=_positive(max_step, "max_step"),
+        escape_radius=escape_radius,
+        impact_tolerance=_positive(impact_tolerance, "impact_tolerance", 1e-2),
+        max_steps=int(_positive(max_steps, "max_steps")),
+        max_slide_steps=1_000_000,
+    )
+
+
+def _allocate(n: int, k: int, m: int) -> Outputs:
+    """Output arrays for n trajectories, k recorded impacts and m trajectory points each.
+
+    The per-trajectory numbers share two blocks (floats and integers) to keep allocation cheap.
+    """
+    f = np.empty((n, 16))
+    i = np.zeros((n, 3), np.int64)
+    return Outputs(
+        status_code=np.zeros(n, np.int8), settling_time=f[:, 0], n_impacts=i[:, 0],
+        first_impact=f[:, 1:4], first_impact_time=f[:, 4], final_position=f[:, 5:8],
+        final_velocity=f[:, 8:11], final_tangential_speed=f[:, 11], final_time=f[:, 12],
+        sliding_time=f[:, 13], sliding_distance=f[:, 14], n_steps=i[:, 1],
+        impacts=np.empty((n, k, IMPACT_FIELDS)), trajectory_points=np.zeros((n, m, TRAJ_FIELDS)),
+        trajectory_length=i[:, 2],
+    )
+
+
 def _run(body, positions, velocities, restitution, friction, scale_height, max_time, rtol, atol, max_step,
          escape_radius, impact_tolerance, max_steps, max_recorded_impacts, record_trajectory,
          max_trajectory_points, n_threads) -> Outputs:
@@ -110,39 +144,25 @@ def _run(body, positions, velocities, restitution, friction, scale_height, max_t
     if esc <= body.bounding_radius:
         raise ValueError(f"escape_radius must exceed the body's bounding radius {body.bounding_radius:.6g} m, "
                          f"got {esc!r}")
-    params = SimParams(
-        scale_height=_positive(scale_height, "scale_height"),
-        max_time=_positive(max_time, "max_time"),
-        rtol=_positive(rtol, "rtol", 1e-3),
-        atol=_positive(atol, "atol"),
-        max_step=_positive(max_step, "max_step"),
-        escape_radius=esc,
-        impact_tolerance=_positive(impact_tolerance, "impact_tolerance", 1e-2),
-        max_steps=int(_positive(max_steps, "max_steps")),
-        max_slide_steps=1_000_000,
-    )
+    params = _params(scale_height, max_time, rtol, atol, max_step, esc, impact_tolerance, max_steps)
     k = int(_positive(max_recorded_impacts, "max_recorded_impacts"))
     m = int(_positive(max_trajectory_points, "max_trajectory_points")) if record_trajectory else 0
-    out = Outputs(
-        status_code=np.zeros(n, np.int8), settling_time=np.empty(n), n_impacts=np.zeros(n, np.int64),
-        first_impact=np.empty((n, 3)), first_impact_time=np.empty(n), final_position=np.empty((n, 3)),
-        final_velocity=np.empty((n, 3)), final_tangential_speed=np.empty(n), final_time=np.empty(n),
-        sliding_time=np.empty(n), sliding_distance=np.empty(n), n_steps=np.zeros(n, np.int64),
-        impacts=np.empty((n, k, IMPACT_FIELDS)), trajectory_points=np.zeros((n, m, TRAJ_FIELDS)),
-        trajectory_length=np.zeros(n, np.int64),
-    )
+    out = _allocate(n, k, m)
     run_chunked(lambda lo, hi: run_range(model, pos, vel, e, mu, params, out, lo, hi), n,
                 chunk=max(1, min(16, n // 8 or 1)), n_threads=n_threads)
     return out
 
 
 def simulate(body: Body, position, velocity, restitution: float = 0.1, *, friction: float = 0.0,
+             scale_height: float = DEFAULT_SCALE_HEIGHT, max_time: float = DEFAULT_MAX_TIME,
+             rtol: float = DEFAULT_RTOL, atol: float = DEFAULT_ATOL, max_step: float = 600.0,
+             escape_radius: float | None = None, impact_tolerance: float = 1e-9, max_steps: int = 200_000,
              record_trajectory: bool = False, max_recorded_impacts: int = 1024,
-             max_trajectory_points: int = 200_000, **kwargs) -> SimulationResult:
+             max_trajectory_points: int = 200_000) -> SimulationResult:
     """Simulate one release: a batch of one, so single and batch runs can never disagree.
 
-    ``position`` and ``velocity`` are (3,) in the body-fixed frame; other arguments as
-    :func:`simulate_batch`.
+    ``position`` and ``velocity`` are (3,) in the body-fixed frame; ``restitution`` and ``friction``
+    are numbers; the other arguments are those of :func:`simulate_batch`.
     """
     pos = np.asarray(position, dtype=np.float64)
     vel = np.asarray(velocity, dtype=np.float64)
@@ -151,16 +171,9 @@ def simulate(body: Body, position, velocity, restitution: float = 0.1, *, fricti
     if vel.shape != (3,):
         raise ValueError(f"velocity must have shape (3,), got {vel.shape}")
     for name, v in (("restitution", restitution), ("friction", friction)):
-        if np.ndim(v) != 0:
+        if not isinstance(v, (int, float)) and np.ndim(v) != 0:
             raise ValueError(f"{name} must be a number for a single release")
-    opts = {"scale_height": DEFAULT_SCALE_HEIGHT, "max_time": DEFAULT_MAX_TIME, "rtol": DEFAULT_RTOL,
-            "atol": DEFAULT_ATOL, "max_step": 600.0, "escape_radius": None, "impact_tolerance": 1e-9,
-            "max_steps": 200_000}
-    unknown = set(kwargs) - set(opts)
-    if unknown:
-        raise TypeError(f"simulate() got unexpected keyword arguments {sorted(unknown)}")
-    opts.update(kwargs)
-    out = _run(body, pos[None], vel[None], restitution, friction, opts["scale_height"], opts["max_time"],
-               opts["rtol"], opts["atol"], opts["max_step"], opts["escape_radius"], opts["impact_tolerance"],
-               opts["max_steps"], max_recorded_impacts, record_trajectory, max_trajectory_points, 1)
+    out = _run(body, pos[None], vel[None], restitution, friction, scale_height, max_time, rtol, atol, max_step,
+               escape_radius, impact_tolerance, max_steps, max_recorded_impacts, record_trajectory,
+               max_trajectory_points, 1)
     return SimulationResult.from_outputs(out, 0, record_trajectory)
