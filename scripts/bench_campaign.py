@@ -16,7 +16,9 @@ workers through the object store, inside the timing.
 
 Every run writes a fresh dataset and all of them must be byte-identical (checked). Throughput is
 trajectories per second of wall time including the driver's writes; the 2-core ideal is twice the
-baseline. From the baseline's cost per trajectory (core-seconds) the script also estimates the
+baseline. On a machine shared with other jobs the wall-clock ratio measures the cores left free as much
+as Ray, so the CPU time of the whole process tree (driver, Ray's GCS and raylet, workers) is measured too:
+CPU(Ray) / CPU(loop) is Ray's overhead, and workers / that ratio the speed-up 2 free cores would give. From the baseline's cost per trajectory (core-seconds) the script also estimates the
 paper-on-scale survey: 10,000 sites x 4 policies x 1,000 releases on Castalia, plus the oracle's
 per-site search (default agents.policies.OracleSettings), and the cluster size that finishes it in an hour.
 
@@ -57,19 +59,46 @@ def digest(root: Path) -> str:
     return h.hexdigest()
 
 
-def timed_run(spec: dict, executor: str, threads: int, workers: int, ctx=None) -> tuple[float, int, str]:
+def cpu_seconds() -> float:
+    """CPU time (user + system, s) of this process and every live process under it (Ray's GCS, raylet and
+    workers), read from /proc (Linux)."""
+    tick = os.sysconf("SC_CLK_TCK")
+    parent, cpu = {}, {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            fields = (d / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        parent[int(d.name)] = int(fields[1])  # ppid; utime and stime are fields 14 and 15 of stat
+        cpu[int(d.name)] = (int(fields[11]) + int(fields[12])) / tick
+    mine, me = set(), os.getpid()
+    for pid in cpu:
+        p = pid
+        while p > 1 and p != me:
+            p = parent.get(p, 0)
+        if p == me:
+            mine.add(pid)
+    return sum(cpu[p] for p in mine)
+
+
+def timed_run(spec: dict, executor: str, threads: int, workers: int, ctx=None) -> tuple[float, float, int, str]:
+    """(wall s, CPU s of the whole process tree, trajectories, dataset digest) of one fresh run."""
     from agents.campaign import run_campaign
 
     os.environ["TMGYM_NUM_THREADS"] = str(threads)  # the driver's own simulator threads (serial runs)
     root = Path(spec["output_dir"])
     shutil.rmtree(root, ignore_errors=True)
+    c = cpu_seconds()
     t = time.perf_counter()
     s = run_campaign(spec, executor=executor, workers=workers, progress=False, context=ctx)
     wall = time.perf_counter() - t
+    cpu = cpu_seconds() - c
     assert s.complete and not s.failures, s
     d = digest(root)
     shutil.rmtree(root, ignore_errors=True)
-    return wall, s.trajectories, d
+    return wall, cpu, s.trajectories, d
 
 
 def bench_body(label: str, body, n_sites: int, releases: int, chunk: int, repeats: int, workers: int,
@@ -88,12 +117,14 @@ def bench_body(label: str, body, n_sites: int, releases: int, chunk: int, repeat
     for ex in ("serial", "ray"):
         timed_run(warm, ex, 1, workers)
     runs: dict[str, list[float]] = {"serial-1t": [], "ray": [], "serial-2t": []}
+    cpus: dict[str, list[float]] = {k: [] for k in runs}
     digests = set()
     for _ in range(repeats):  # interleaved, so the machine's load falls on all alike
         for name, ex, th in (("serial-1t", "serial", 1), ("ray", "ray", 1), ("serial-2t", "serial", 2)):
-            wall, n, d = timed_run(spec, ex, th, workers, ctx)
+            wall, cpu, n, d = timed_run(spec, ex, th, workers, ctx)
             assert n == n_traj
             runs[name].append(wall)
+            cpus[name].append(cpu)
             digests.add(d)
     assert len(digests) == 1, "executors disagree: the datasets differ"
     med = {k: statistics.median(v) for k, v in runs.items()}
@@ -102,7 +133,11 @@ def bench_body(label: str, body, n_sites: int, releases: int, chunk: int, repeat
             "median_s": med, "traj_per_s": {k: n_traj / v for k, v in med.items()},
             "ray_over_serial": med["serial-1t"] / med["ray"],
             "ray_ratios_per_repeat": [s / r for s, r in zip(runs["serial-1t"], runs["ray"])],
-            "core_s_per_trajectory": med["serial-1t"] / n_traj, "datasets_identical": True}
+            "core_s_per_trajectory": med["serial-1t"] / n_traj, "datasets_identical": True,
+            "cpu_s": cpus, "median_cpu_s": {k: statistics.median(v) for k, v in cpus.items()},
+            # CPU the Ray run spends (all its processes) per CPU the plain loop spends: Ray's overhead, which
+            # other jobs on the machine do not inflate; 2 free cores would give about workers / this speed-up
+            "ray_cpu_over_serial_cpu": statistics.median(cpus["ray"]) / statistics.median(cpus["serial-1t"])}
 
 
 def oracle_search_cost(body, repeats: int) -> dict:
@@ -146,12 +181,12 @@ def paper_estimate(c_traj: float, oracle_sims: int, c_oracle: float, efficiency:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--workers", type=int, default=2, help="CPUs of the local Ray instance")
     ap.add_argument("--nominal-sites", type=int, default=40)
-    ap.add_argument("--nominal-releases", type=int, default=500)
-    ap.add_argument("--castalia-sites", type=int, default=8)
-    ap.add_argument("--castalia-releases", type=int, default=100)
+    ap.add_argument("--nominal-releases", type=int, default=1000, help="also the chunk size")
+    ap.add_argument("--castalia-sites", type=int, default=16)
+    ap.add_argument("--castalia-releases", type=int, default=100, help="also the chunk size")
     ap.add_argument("--oracle-repeats", type=int, default=2)
     ap.add_argument("--json", type=Path, help="also write the results here")
     args = ap.parse_args()
@@ -190,14 +225,14 @@ def main() -> None:
           f"({args.workers} CPUs); load average {load0[0]:.1f} -> {results['load_average']['after'][0]:.1f}")
     print("| body | chunks x releases | trajectories | serial 1 thread (traj/s) | local Ray, "
           f"{args.workers} workers (traj/s) | serial, 2 threads (traj/s) | Ray / serial (ideal {args.workers}) | "
-          "per repeat | core-ms per trajectory | body set-up (s) |")
-    print("|---|---|---:|---:|---:|---:|---:|---|---:|---:|")
+          "per repeat | core-ms per trajectory | body set-up (s) | CPU: Ray / serial |")
+    print("|---|---|---:|---:|---:|---:|---:|---|---:|---:|---:|")
     for b in results["bodies"]:
         tp = b["traj_per_s"]
         print(f"| {b['body']} | {b['chunks']} x {b['chunk_size']} | {b['trajectories']:,} | {tp['serial-1t']:,.0f} | "
               f"{tp['ray']:,.0f} | {tp['serial-2t']:,.0f} | {b['ray_over_serial']:.2f} | "
               f"{', '.join(f'{r:.2f}' for r in b['ray_ratios_per_repeat'])} | {1e3 * b['core_s_per_trajectory']:.2f} | "
-              f"{b['setup_s']:.1f} |")
+              f"{b['setup_s']:.1f} | {b['ray_cpu_over_serial_cpu']:.3f} |")
     if "oracle_castalia" in results:
         o = results["oracle_castalia"]
         print(f"oracle search on Castalia: {1e3 * o['core_s_per_simulation']:.2f} core-ms per simulation (measured "
