@@ -19,7 +19,7 @@ from typing import Annotated, Any, Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from tmgym.envs.config import PROJECT_ROOT, resolve_path
+from tmgym.envs.config import PROJECT_ROOT, check_site_list, resolve_path
 
 #: Policies every campaign knows by name (see agents.policies.make_policy); anything else is a model path.
 BUILTIN_POLICIES = ("analytic", "nominal", "oracle")
@@ -107,12 +107,7 @@ class ListSites(_Strict):
     @field_validator("sites")
     @classmethod
     def _ranges(cls, sites: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        for i, (lat, lon) in enumerate(sites):
-            if not -90.0 <= lat <= 90.0:
-                raise ValueError(f"sites[{i}] latitude must lie in [-90, 90] deg, got {lat}")
-            if not -360.0 <= lon <= 360.0:
-                raise ValueError(f"sites[{i}] longitude must lie in [-360, 360] deg, got {lon}")
-        return sites
+        return check_site_list(sites)
 
 
 SiteSpec = Annotated[Union[LatticeSites, GridSites, ListSites], Field(discriminator="kind")]

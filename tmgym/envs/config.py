@@ -26,6 +26,16 @@ RELEASE_DIMENSIONS = ("offset_east_m", "offset_north_m", "altitude_m", "speed_do
                       "velocity_east_mps", "velocity_north_mps")
 
 
+
+def check_site_list(sites: list[tuple[float, float]]) -> list[tuple[float, float]]:
+    """Return ``sites`` ([lat_deg, lon_deg] pairs) if every latitude is in [-90, 90] and longitude in [-360, 360]."""
+    for i, (lat, lon) in enumerate(sites):
+        if not -90.0 <= lat <= 90.0:
+            raise ValueError(f"sites[{i}] latitude must lie in [-90, 90] deg, got {lat}")
+        if not -360.0 <= lon <= 360.0:
+            raise ValueError(f"sites[{i}] longitude must lie in [-360, 360] deg, got {lon}")
+    return sites
+
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False, arbitrary_types_allowed=True)
 
@@ -67,12 +77,7 @@ class SiteList(_SplitMixin):
     @field_validator("sites")
     @classmethod
     def _latitudes(cls, sites: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        for i, (lat, lon) in enumerate(sites):
-            if not -90.0 <= lat <= 90.0:
-                raise ValueError(f"sites[{i}] latitude must lie in [-90, 90] deg, got {lat}")
-            if not -360.0 <= lon <= 360.0:
-                raise ValueError(f"sites[{i}] longitude must lie in [-360, 360] deg, got {lon}")
-        return sites
+        return check_site_list(sites)
 
 
 class UniformSites(_SplitMixin):
