@@ -26,7 +26,6 @@ RELEASE_DIMENSIONS = ("offset_east_m", "offset_north_m", "altitude_m", "speed_do
                       "velocity_east_mps", "velocity_north_mps")
 
 
-
 def check_site_list(sites: list[tuple[float, float]]) -> list[tuple[float, float]]:
     """Return ``sites`` ([lat_deg, lon_deg] pairs) if every latitude is in [-90, 90] and longitude in [-360, 360]."""
     for i, (lat, lon) in enumerate(sites):
