@@ -6,8 +6,6 @@ tessellated ellipsoids, the point-mass limit, and the solid-angle Laplacian.
 """
 
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -15,18 +13,9 @@ import trimesh
 
 from tmgym.bodies import Ellipsoid, Polyhedron, site_properties
 from tmgym.constants import G
+from body_helpers import shape
 
-SHAPES = Path(__file__).resolve().parents[2].parent / "shared" / "shapes"
 
-
-def shape(name: str) -> Path:
-    """A real shape model from ../shared/shapes: fail under CI, skip elsewhere, when it is missing."""
-    p = SHAPES / name
-    if not p.is_file():
-        if os.environ.get("CI"):
-            pytest.fail(f"shape model {p} is missing (CI is set, so this test may not be skipped)")
-        pytest.skip(f"shape model {p} not available")
-    return p
 
 
 @pytest.fixture(scope="module")

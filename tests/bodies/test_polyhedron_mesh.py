@@ -1,6 +1,5 @@
 """Loading shape models in every supported format, and the clear errors for broken ones."""
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -9,18 +8,10 @@ import trimesh
 
 from tmgym.bodies import MeshError, Polyhedron, embedded_irregular, load_body
 from tmgym.bodies.mesh_io import read_mesh, validate_mesh
+from body_helpers import SHAPES, shape
 
-SHAPES = Path(__file__).resolve().parents[2].parent / "shared" / "shapes"
 REPO = Path(__file__).resolve().parents[2]
 
-
-def shape(name: str) -> Path:
-    p = SHAPES / name
-    if not p.is_file():
-        if os.environ.get("CI"):
-            pytest.fail(f"shape model {p} is missing (CI is set, so this test may not be skipped)")
-        pytest.skip(f"shape model {p} not available")
-    return p
 
 
 @pytest.fixture(scope="module")

@@ -1,24 +1,14 @@
 """Marker flights over Castalia through the simulator: the Jacobi integral between impacts."""
 
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 
 from tmgym.bodies import FieldGridSpec, Polyhedron, site_properties
 from tmgym.sim import simulate
+from body_helpers import shape
 
-SHAPES = Path(__file__).resolve().parents[2].parent / "shared" / "shapes"
 
-
-def shape(name: str) -> Path:
-    p = SHAPES / name
-    if not p.is_file():
-        if os.environ.get("CI"):
-            pytest.fail(f"shape model {p} is missing (CI is set, so this test may not be skipped)")
-        pytest.skip(f"shape model {p} not available")
-    return p
 
 
 @pytest.fixture(scope="module")
