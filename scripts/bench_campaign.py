@@ -216,7 +216,7 @@ def main() -> None:
     results["load_average"] = {"before": load0, "after": os.getloadavg()}
     cas = next((b for b in results["bodies"] if b["body"] == "castalia"), None)
     if cas and "oracle_castalia" in results:
-        eff = min(1.0, cas["ray_over_serial"] / args.workers)
+        eff = min(1.0, 1.0 / cas["ray_cpu_over_serial_cpu"])  # CPU efficiency: what other jobs do not distort
         o = results["oracle_castalia"]
         results["paper_scale"] = paper_estimate(cas["core_s_per_trajectory"], o["simulations_per_site"],
                                                 o["core_s_per_simulation"], eff)
@@ -243,7 +243,7 @@ def main() -> None:
         p = results["paper_scale"]
         print(f"paper scale ({PAPER_SITES:,} sites x {PAPER_POLICIES} policies x {PAPER_RELEASES:,} releases, "
               f"Castalia, e = 0.1): {p['evaluation_core_hours']:,.0f} core-hours of evaluation "
-              f"-> {p['cores_for_1h_evaluation_only']:,.0f} cores for 1 h at the measured efficiency "
+              f"-> {p['cores_for_1h_evaluation_only']:,.0f} cores for 1 h at the measured CPU efficiency "
               f"{p['assumed_efficiency']:.2f}; with the oracle's search ({p['oracle_simulations']:.3g} simulations, "
               f"{p['oracle_core_hours']:,.0f} core-hours): {p['cores_for_1h_with_oracle']:,.0f} cores")
     if args.json:
