@@ -2,9 +2,10 @@
 
 A campaign spec (``configs/campaigns/*.yaml``, :mod:`.spec`) is cut into chunks (:mod:`.chunks`: site x
 policy x restitution x block of releases, each with a seed derived from what it is), run by an executor
-(:mod:`.runner`: Ray by default, a process pool with ``--local``) over :mod:`.worker`'s ``run_chunk``,
-written chunk by chunk into a Parquet dataset (:mod:`.storage`) and turned into maps and tables
-(:mod:`.report`). The command line is ``tmgym-campaign`` (:mod:`.cli`).
+(:mod:`.runner`: Ray by default, a process pool with ``--local``) over :mod:`.worker`'s ``run_chunk`` (one
+``agents.evaluation.run_site_episodes`` batch), written chunk by chunk into a Parquet dataset
+(:mod:`.storage`), summarised per site (:mod:`.stats`) and turned into maps and tables (:mod:`.report`).
+The command line is ``tmgym-campaign`` (:mod:`.cli`).
 """
 
 from .chunks import Chunk, chunk_seed, make_chunks, site_coordinates

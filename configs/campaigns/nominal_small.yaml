@@ -1,6 +1,6 @@
 # A small survey of the paper's nominal body (1998 SF36 as a 2:1:1 ellipsoid, 265 m, 3 g/cm^3, 19 h):
 # 150 sites over the whole surface, three policies, two restitutions, 100 Monte Carlo releases each
-# (the paper's 10 m / 1 cm/s dispersion). About a minute on 2 cores:
+# (the paper's 10 m / 1 cm/s dispersion), plus the oracle's searches. 2-3 minutes on 2 shared cores (docs/benchmarks.md):
 #   tmgym-campaign run configs/campaigns/nominal_small.yaml && tmgym-campaign report configs/campaigns/nominal_small.yaml
 name: nominal_small
 description: >

@@ -128,6 +128,36 @@ def test_numbers_match_direct_simulation(tmp_path):
         assert (g["n_impacts"] == r.n_impacts).all()
 
 
+def test_oracle_and_ppo_policies_run_as_configured(tmp_path, tiny_run):
+    """The oracle gets the spec's search budget and a PPO model path its own model: each chunk's commanded releases
+    are what that policy, made directly, commands for the same batch of observations (a network's float32 output
+    depends on the batch's size at the 1e-7 level, so the batch is the chunk's)."""
+    from agents.policies import OracleSettings, make_policy
+    from tmgym.envs import TMReleaseVectorEnv
+    from tmgym.envs.release import release_for_action
+
+    run_dir, _ = tiny_run
+    budget = {"samples": 8, "population": 4, "iterations": 2}
+    spec = tiny(tmp_path, sites={"kind": "list", "sites": [[10, 40]]}, restitution=[0.2], releases_per_site=3,
+                chunk_size=3, policies=["oracle", {"name": "ppo_tiny", "spec": str(run_dir / "model.zip")}],
+                oracle=budget)
+    assert run_campaign(spec, executor="serial", progress=False).written == 2
+    df = read_dataset(tmp_path / "tiny")
+    cfg = load_spec(spec).env_config_for("nominal", 10, 40, 0.2)
+    env = TMReleaseVectorEnv(3, config=cfg)
+    obs, _ = env.reset(seed=0)
+    cols = ["offset_east_m", "offset_north_m", "speed_down_mps", "velocity_east_mps", "velocity_north_mps"]
+    for name, policy in (("oracle", make_policy("oracle", cfg, oracle_settings=OracleSettings(**budget))),
+                         ("ppo_tiny", make_policy(str(run_dir / "model.zip"), cfg))):
+        want = release_for_action(policy.act(obs), cfg)
+        got = df[df.policy == name].sort_values("release")
+        assert len(got) == 3
+        for c in cols:
+            np.testing.assert_allclose(got[c], getattr(want, c), rtol=1e-12, atol=1e-15, err_msg=f"{name} {c}")
+    sol = make_policy("oracle", cfg, oracle_settings=OracleSettings(**budget)).solve(10, 40, 0.2)
+    assert sol.generations == 2 and sol.generations < OracleSettings().iterations  # the spec's budget, not the default
+
+
 def test_process_pool_gives_the_same_dataset(tmp_path, reference):
     s = run_campaign(tiny(tmp_path), executor="local", workers=2, progress=False)
     assert s.written == 24 and not s.failures
