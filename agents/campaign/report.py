@@ -139,7 +139,10 @@ def latlon_map(table: pd.DataFrame, sites: pd.DataFrame, spec: CampaignSpec, qua
         if im is not None:
             fig.colorbar(im, ax=axes[:, j], location="bottom", shrink=0.8, aspect=30,
                          label=f"{title} ({unit}), e = {e:g}")
-    fig.suptitle(f"{spec.name}: {title}" + (" (positive: better than analytic)" if diverging else "")
+    note = ""
+    if quantity == "escape_probability" and not np.nanmax(table[column].to_numpy(dtype=float), initial=0.0) > 0:
+        note = " - no release escaped"
+    fig.suptitle(f"{spec.name}: {title}" + (" (positive: better than analytic)" if diverging else "") + note
                  + "  [grey: undefined]")
     fig.savefig(path, dpi=100)
     plt.close(fig)
