@@ -5,6 +5,10 @@ to every worker: through Ray's object store, or a process pool's initializer) is
 needs. Policies are made once per worker process and reused for every chunk it runs. The unit of
 work inside a chunk is :func:`agents.evaluation.run_site_episodes`, i.e. one ``simulate_batch``
 call over the chunk's releases.
+
+The oracle optimises each (site, restitution) once per worker process that meets it: give oracle
+campaigns ``chunk_size >= releases_per_site`` (one block per site), or each block's worker repeats
+the search (same result, wasted time).
 """
 
 from __future__ import annotations
