@@ -242,6 +242,7 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
     if record:
         _record_point(out, i, 0.0, y0[0], y0[1], y0[2], y0[3], y0[4], y0[5])
     g0 = surface_function(model, y0[0], y0[1], y0[2])
+    rejected = False
     while True:
         if steps >= p.max_steps or t >= p.max_time:
             status = TIMEOUT
@@ -252,8 +253,13 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
         if not (err <= 1.0):
             fac = 0.2 if not math.isfinite(err) else max(0.2, 0.9 * err ** -0.2)
             h *= fac
+            rejected = True
             continue
-        # Accepted. Look for the first sample of the dense output that is inside the body.
+        # Accepted. No growth right after a rejection (Hairer, Norsett & Wanner I, II.4): it would only be
+        # rejected again.
+        grow = 1.0 if rejected else 5.0
+        rejected = False
+        # Look for the first sample of the dense output that is inside the body.
         g1 = surface_function(model, y1[0], y1[1], y1[2])
         s_lo = 0.0
         s_hi = -1.0
@@ -386,7 +392,7 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
             if energy > 0.0:
                 status = ESCAPED
                 break
-        fac = 5.0 if err == 0.0 else min(5.0, max(0.2, 0.9 * err ** -0.2))
+        fac = grow if err == 0.0 else min(grow, max(0.2, 0.9 * err ** -0.2))
         h *= fac
     out.status_code[i] = status
     out.settling_time[i] = settle_t
