@@ -127,8 +127,8 @@ def bench_calls(bodies: dict, n: int = 20000) -> dict:
         k = n if "direct" not in name else max(200, n // 50)
         g_loop(m, pts[:2])
         f_loop(m, pts[:2])
-        tg, _ = _median_time(lambda: g_loop(m, pts[:k]), 3)
-        tf, _ = _median_time(lambda: f_loop(m, pts[:k]), 3)
+        tg = min(_median_time(lambda: g_loop(m, pts[:k]), 7)[1])
+        tf = min(_median_time(lambda: f_loop(m, pts[:k]), 7)[1])
         out[name] = {"gravity_us": tg / k * 1e6, "surface_function_us": tf / k * 1e6}
     return out
 

@@ -5,12 +5,14 @@ import pytest
 
 from tmgym.bodies import FieldGridSpec, embedded_irregular
 from tmgym.bodies import _polyhedron_kernels as pk
-from tmgym.bodies.field_grid import cache_dir, cache_key, load_or_build, measure_error, plan_levels, sample_flight_points
+from tmgym.bodies.field_grid import (cache_dir, cache_key, exterior_field, load_or_build, measure_error, plan_levels,
+                                     sample_flight_points)
 from tmgym.bodies.kernel import PolyhedronModel, surface_function_many, surface_normal_many
 
 # A coarse grid on the shipped body keeps the build to seconds; the default resolution is measured in
 # scripts/bench_polyhedron.py and docs/benchmarks.md.
 COARSE = dict(spacing=26.5, near_radius=70.0, max_height=200.0, verify_points=1500)
+SMOOTH = dict(COARSE, near_radius=0.0)  # the smooth field: no exact near terms
 
 
 @pytest.fixture(scope="module")
@@ -37,6 +39,11 @@ def gridded(body, grid, cache_root):
     return body.with_field("grid", **COARSE)  # read back from the cache the grid fixture wrote
 
 
+@pytest.fixture(scope="module")
+def smooth(body, cache_root):
+    return body.with_field("grid", **SMOOTH)
+
+
 def test_grid_agrees_with_the_direct_sum_within_its_measured_error(body, grid):
     err = grid.errors
     assert err["covered_fraction"] > 0.97
@@ -50,7 +57,7 @@ def test_grid_agrees_with_the_direct_sum_within_its_measured_error(body, grid):
 def test_grid_levels_cover_the_band_without_gaps(body):
     spec = FieldGridSpec(**COARSE).resolved(body)
     levels = plan_levels(body, spec)
-    assert levels[0].near_radius > 0 and all(lv.near_radius == 0 for lv in levels[1:])
+    assert levels[0].lo < 0.0 and all(lv.lo > 0.0 for lv in levels[1:])  # only level 0 reaches below the surface
     assert levels[-1].hi >= spec.max_height
     for a, b in zip(levels, levels[1:]):
         # a point just above level k's reach lies in a level k+1 cell clear of the surface
@@ -88,7 +95,9 @@ def test_points_outside_the_grid_use_the_direct_sum(body, gridded):
     assert u == u0 and np.array_equal(g, g0)
 
 
-def test_surface_function_and_normal_with_the_grid(body, gridded):
+@pytest.mark.parametrize("which", ["gridded", "smooth"])
+def test_surface_function_and_normal_with_the_grid(body, which, request):
+    gridded = request.getfixturevalue(which)
     cap = float(gridded.field_grid.arrays["sd_cap"])
     assert cap > 20.0
     pts = sample_flight_points(body, 2000, 150.0, 5.0, seed=3)
@@ -131,6 +140,7 @@ def test_gridded_body_in_the_engine_model(body, gridded):
 
 
 @pytest.mark.parametrize("kw, match", [({"spacing": -1.0}, "spacing"), ({"near_radius": 1.0}, "near_radius"),
+                                       ({"near_radius": -1.0}, "near_radius"), ({"distance_cap": 0.0}, "distance_cap"),
                                        ({"far_margin": 0.5}, "far_margin"), ({"far_growth": 2.0}, "far_growth"),
                                        ({"max_height": 0.0}, "max_height"), ({"verify_points": -5}, "verify_points"),
                                        ({"spacing": 1e4}, "spacing")])
@@ -221,3 +231,54 @@ def test_hermite_cell_reproduces_a_tricubic_exactly():
         ex = np.array(f(*(o + h * u))[:4])
         # float32 node storage limits this to ~1e-7 relative
         np.testing.assert_allclose(val, ex, rtol=2e-6, atol=2e-6 * np.abs(ex).max())
+
+
+def test_smooth_field_is_continuous_across_cells_and_within_its_error(body, smooth):
+    grid = smooth.field_grid
+    err = grid.errors
+    assert grid.n_near_cells == 0 and err["covered_fraction"] > 0.97
+    # coarse (h0 = 26.5 m) and smooth: the edge singularities are not followed (measured 2.7e-2 outside, median
+    # 9e-4; Castalia at h0 = 8.3 m: 6e-3), and the error falls with the spacing
+    assert err["g_rel_max_outside"] < 5e-2 and err["g_rel_median"] < 2e-3 and err["u_rel_max"] < 2e-3
+    finer = load_or_build(body, FieldGridSpec(**dict(SMOOTH, spacing=13.25, verify_points=0)))
+    pts_e = sample_flight_points(body, 1500, 200.0, grid.spec.inner_depth, seed=21)
+    e_fine = measure_error(body, finer, 0, points=pts_e)
+    e_coarse = measure_error(body, grid, 0, points=pts_e)
+    assert e_fine["g_rel_median"] < 0.6 * e_coarse["g_rel_median"]
+    # every cell interpolates the same node data, so g agrees on both sides of a cell face
+    p = grid.attach(body.arrays)
+    pts = sample_flight_points(body, 300, 150.0, 2.0, seed=11)
+    checked = 0
+    for x in pts:
+        cell, lev, u, _, _ = pk.grid_cell(p, *x)
+        h = p.grid_h[lev]
+        xb = x - np.array([u * h, 0.0, 0.0])  # on the cell's lower x face
+        lo = pk.grid_cell(p, *(xb - [1e-7 * h, 0, 0]))
+        hi = pk.grid_cell(p, *(xb + [1e-7 * h, 0, 0]))
+        if cell < 0 or lo[0] < 0 or lo[0] == hi[0] or lo[1] != hi[1]:
+            continue
+        ga = np.array(pk.grid_field(p, *(xb - [1e-7 * h, 0, 0]))[2:])
+        gb = np.array(pk.grid_field(p, *(xb + [1e-7 * h, 0, 0]))[2:])
+        assert np.linalg.norm(ga - gb) < 1e-5 * np.linalg.norm(ga)
+        checked += 1
+    assert checked > 100
+
+
+def test_exterior_continuation_removes_the_jump_of_the_hessian(body):
+    """Across a facet the true field's d(g.n)/dn jumps by 4 pi G rho; the continued exterior field does not."""
+    f = 17
+    n = body.arrays.face_normals[f]
+    c = body.vertices[body.faces[f]].mean(axis=0)
+    d = 0.02
+
+    def dgn(field, side):  # one-sided derivative of g.n along n at the facet centre
+        a, b = c + side * d * n, c + side * 2 * d * n
+        return side * (field(b) @ n - field(a) @ n) / d
+
+    direct = lambda x: body.direct_field(x)[1]  # noqa: E731
+    cont = lambda x: exterior_field(body, x[None])[1][0]  # noqa: E731
+    k = 4 * np.pi * body.arrays.g_rho
+    assert abs((dgn(direct, 1) - dgn(direct, -1)) - k) < 0.02 * k
+    assert abs(dgn(cont, 1) - dgn(cont, -1)) < 0.02 * k
+    u_in, _, inside = exterior_field(body, (c - d * n)[None])
+    assert inside[0] and u_in[0] > body.direct_field(c - d * n)[0]  # U_in + 2 pi G rho d^2

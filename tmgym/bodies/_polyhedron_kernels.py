@@ -66,10 +66,11 @@ class PolyhedronArrays(NamedTuple):
     grid_cell_slot: np.ndarray  # (sum cells,) int32 active-cell index or -1
     cell_corners: np.ndarray  # (Nc, 8) int32 rows of node_data at the corners (x fastest)
     node_data: np.ndarray  # (Nn, 8) float32: U, Ux, Uy, Uz, Uxy, Uxz, Uyz, Uxyz per unit G rho
-    cell_face_ptr: np.ndarray  # (Nc + 1,) int64 CSR of exact near faces
-    cell_faces: np.ndarray  # (M,) int32
-    cell_edge_ptr: np.ndarray  # (Nc + 1,) int64 CSR of exact near edges
-    cell_edges: np.ndarray  # (Me,) int32
+    cell_face_ptr: np.ndarray  # (Nc + 1,) int64 CSR of the faces that can be nearest to a point of the cell
+    cell_faces: np.ndarray  # (M,) int32, by distance from the cell centre
+    cell_face_reach: np.ndarray  # (M,) lower bound of the distance (m) from any point of the cell to the face
+    cell_edge_ptr: np.ndarray  # (Nc + 1,) int64 CSR of the edges summed exactly in the cell (exact near terms)
+    cell_edges: np.ndarray  # (Me,) int32; near faces are then the cell's faces
     cell_sign: np.ndarray  # (Nc,) int8: +1 wholly outside, -1 wholly inside, 0 straddling the surface
     sd_cap: float  # with the grid on, the surface function is the signed distance clamped to +-sd_cap
     grid_bound: float  # bounding radius of the mesh (m), for the quick far-away answer
@@ -87,7 +88,8 @@ def empty_polyhedron_arrays() -> PolyhedronArrays:
         bvh_child=f((0, 2), i64), bvh_range=f((0, 2), i64), bvh_faces=f(0, i64),
         grid_on=0, grid_origin=f((0, 3)), grid_h=f(0), grid_dims=f((0, 3), i64), grid_cell_offset=f(0, i64),
         grid_cell_slot=f(0, i32), cell_corners=f((0, 8), i32), node_data=f((0, 8), np.float32),
-        cell_face_ptr=f(1, i64), cell_faces=f(0, i32), cell_edge_ptr=f(1, i64), cell_edges=f(0, i32),
+        cell_face_ptr=f(1, i64), cell_faces=f(0, i32), cell_face_reach=f(0),
+        cell_edge_ptr=f(1, i64), cell_edges=f(0, i32),
         cell_sign=f(0, np.int8), sd_cap=0.0, grid_bound=0.0,
     )
 
@@ -116,14 +118,20 @@ def _solid_angle(ax, ay, az, ra, bx, by, bz, rb, cx, cy, cz, rc) -> float:
     return 2.0 * math.atan2(num, den)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _vertex_offsets(p, x, y, z):
-    nv = p.vertices.shape[0]
+    return _offsets(p.vertices, x, y, z)
+
+
+@njit(cache=True)
+def _offsets(vertices, x, y, z):
+    """(V, 4): v - x and its length, per vertex."""
+    nv = vertices.shape[0]
     rv = np.empty((nv, 4))
     for i in range(nv):
-        rx = p.vertices[i, 0] - x
-        ry = p.vertices[i, 1] - y
-        rz = p.vertices[i, 2] - z
+        rx = vertices[i, 0] - x
+        ry = vertices[i, 1] - y
+        rz = vertices[i, 2] - z
         rv[i, 0] = rx
         rv[i, 1] = ry
         rv[i, 2] = rz
@@ -131,22 +139,29 @@ def _vertex_offsets(p, x, y, z):
     return rv
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def direct_field(p, x: float, y: float, z: float):
     """Potential and acceleration of the whole mesh at a point, direct O(V + E + F) sum.
 
     Returns (U, gx, gy, gz) in SI units.
     """
-    rv = _vertex_offsets(p, x, y, z)
+    return _direct_sum(p.vertices, p.faces, p.face_normals, p.face_offsets, p.edges, p.edge_lengths, p.edge_dyads,
+                       p.g_rho, x, y, z)
+
+
+@njit(cache=True)
+def _direct_sum(vertices, faces, face_normals, face_offsets, edges, edge_lengths, edge_dyads, g_rho, x, y, z):
+    """:func:`direct_field` on plain arrays (a call that carries the whole PolyhedronArrays costs ~0.4 us)."""
+    rv = _offsets(vertices, x, y, z)
     u = 0.0
     gx = 0.0
     gy = 0.0
     gz = 0.0
-    ed = p.edge_dyads
-    for e in range(p.edges.shape[0]):
-        i = p.edges[e, 0]
-        j = p.edges[e, 1]
-        L = _edge_log(rv[i, 3], rv[j, 3], p.edge_lengths[e])
+    ed = edge_dyads
+    for e in range(edges.shape[0]):
+        i = edges[e, 0]
+        j = edges[e, 1]
+        L = _edge_log(rv[i, 3], rv[j, 3], edge_lengths[e])
         rx = rv[i, 0]
         ry = rv[i, 1]
         rz = rv[i, 2]
@@ -158,22 +173,22 @@ def direct_field(p, x: float, y: float, z: float):
         gy -= ey * L
         gz -= ez * L
     uf = 0.0
-    for f in range(p.faces.shape[0]):
-        a = p.faces[f, 0]
-        b = p.faces[f, 1]
-        c = p.faces[f, 2]
+    for f in range(faces.shape[0]):
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
         w = _solid_angle(rv[a, 0], rv[a, 1], rv[a, 2], rv[a, 3], rv[b, 0], rv[b, 1], rv[b, 2], rv[b, 3],
                          rv[c, 0], rv[c, 1], rv[c, 2], rv[c, 3])
-        nx = p.face_normals[f, 0]
-        ny = p.face_normals[f, 1]
-        nz = p.face_normals[f, 2]
-        d = p.face_offsets[f] - (nx * x + ny * y + nz * z)  # n . r_f
+        nx = face_normals[f, 0]
+        ny = face_normals[f, 1]
+        nz = face_normals[f, 2]
+        d = face_offsets[f] - (nx * x + ny * y + nz * z)  # n . r_f
         dw = d * w
         uf += d * dw
         gx += nx * dw
         gy += ny * dw
         gz += nz * dw
-    k = p.g_rho
+    k = g_rho
     return k * 0.5 * (u - uf), k * gx, k * gy, k * gz
 
 
@@ -378,23 +393,29 @@ def build_bvh(tri_lo: np.ndarray, tri_hi: np.ndarray, leaf_size: int):
 
 @njit(cache=True, inline="always")
 def _box_dist2(p, node, x, y, z) -> float:
+    """Squared distance from the point to BVH node's box (0 inside)."""
+    return _box_d2(p.bvh_lo, p.bvh_hi, node, x, y, z)
+
+
+@njit(cache=True, inline="always")
+def _box_d2(bvh_lo, bvh_hi, node, x, y, z) -> float:
     d2 = 0.0
-    v = p.bvh_lo[node, 0] - x
+    v = bvh_lo[node, 0] - x
     if v > 0.0:
         d2 += v * v
-    v = x - p.bvh_hi[node, 0]
+    v = x - bvh_hi[node, 0]
     if v > 0.0:
         d2 += v * v
-    v = p.bvh_lo[node, 1] - y
+    v = bvh_lo[node, 1] - y
     if v > 0.0:
         d2 += v * v
-    v = y - p.bvh_hi[node, 1]
+    v = y - bvh_hi[node, 1]
     if v > 0.0:
         d2 += v * v
-    v = p.bvh_lo[node, 2] - z
+    v = bvh_lo[node, 2] - z
     if v > 0.0:
         d2 += v * v
-    v = z - p.bvh_hi[node, 2]
+    v = z - bvh_hi[node, 2]
     if v > 0.0:
         d2 += v * v
     return d2
@@ -461,13 +482,20 @@ def _face_closest(p, f, x, y, z):
                                   vt[c, 0], vt[c, 1], vt[c, 2])
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def nearest_facet(p, x: float, y: float, z: float):
     """(face, closest x, y, z, feature, squared distance) of the facet nearest to the point.
 
     Among facets at the same distance (the closest point on a shared edge or vertex) it keeps the
     one whose plane the point lies highest above, so the normal is the facet "under" the point.
     """
+    return _nearest_bvh(p.bvh_lo, p.bvh_hi, p.bvh_child, p.bvh_range, p.bvh_faces, p.faces, p.vertices,
+                        p.face_normals, x, y, z)
+
+
+@njit(cache=True)
+def _nearest_bvh(bvh_lo, bvh_hi, bvh_child, bvh_range, bvh_faces, faces, vt, normals, x, y, z):
+    """:func:`nearest_facet` on plain arrays: a best-first walk of the BVH."""
     best = np.inf
     best_score = -np.inf
     bf = -1
@@ -481,19 +509,23 @@ def nearest_facet(p, x: float, y: float, z: float):
     while top > 0:
         top -= 1
         node = stack[top]
-        if _box_dist2(p, node, x, y, z) > best * (1.0 + 1e-12):
+        if _box_d2(bvh_lo, bvh_hi, node, x, y, z) > best * (1.0 + 1e-12):
             continue
-        l = p.bvh_child[node, 0]
+        l = bvh_child[node, 0]
         if l < 0:
-            s = p.bvh_range[node, 0]
-            for m in range(s, s + p.bvh_range[node, 1]):
-                f = p.bvh_faces[m]
-                cx, cy, cz, feat = _face_closest(p, f, x, y, z)
+            s = bvh_range[node, 0]
+            for m in range(s, s + bvh_range[node, 1]):
+                f = bvh_faces[m]
+                a = faces[f, 0]
+                b = faces[f, 1]
+                c = faces[f, 2]
+                cx, cy, cz, feat = closest_point_triangle(x, y, z, vt[a, 0], vt[a, 1], vt[a, 2], vt[b, 0], vt[b, 1],
+                                                          vt[b, 2], vt[c, 0], vt[c, 1], vt[c, 2])
                 dx = x - cx
                 dy = y - cy
                 dz = z - cz
                 d2 = dx * dx + dy * dy + dz * dz
-                score = dx * p.face_normals[f, 0] + dy * p.face_normals[f, 1] + dz * p.face_normals[f, 2]
+                score = dx * normals[f, 0] + dy * normals[f, 1] + dz * normals[f, 2]
                 tie = abs(d2 - best) <= 1e-12 * max(best, 1e-300)
                 if d2 < best and not tie or (tie and score > best_score):
                     if d2 < best:
@@ -505,9 +537,9 @@ def nearest_facet(p, x: float, y: float, z: float):
                     bz = cz
                     bfeat = feat
             continue
-        r = p.bvh_child[node, 1]
-        dl = _box_dist2(p, l, x, y, z)
-        dr = _box_dist2(p, r, x, y, z)
+        r = bvh_child[node, 1]
+        dl = _box_d2(bvh_lo, bvh_hi, l, x, y, z)
+        dr = _box_d2(bvh_lo, bvh_hi, r, x, y, z)
         if top + 2 > _STACK:  # cannot happen for a balanced tree of < 2^60 faces
             continue
         if dl <= dr:
@@ -531,7 +563,7 @@ def _pseudo_normal(p, f, feat):
     return p.edge_pseudo[e, 0], p.edge_pseudo[e, 1], p.edge_pseudo[e, 2]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def signed_distance(p, x: float, y: float, z: float) -> float:
     """Signed Euclidean distance (m) to the mesh: > 0 outside, < 0 inside, 0 on a facet."""
     f, cx, cy, cz, feat, d2 = nearest_facet(p, x, y, z)
@@ -723,7 +755,7 @@ def self_intersections(p, max_report: int) -> np.ndarray:
 # ---------------------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def grid_cell(p, x: float, y: float, z: float):
     """(active cell index, level, u, v, w local coordinates in [0, 1]); cell -1 if none covers the point."""
     for lev in range(p.grid_h.shape[0]):
@@ -754,7 +786,7 @@ def _hermite(t):
             6.0 * t2 - 6.0 * t, -6.0 * t2 + 6.0 * t, 3.0 * t2 - 4.0 * t + 1.0, 3.0 * t2 - 2.0 * t)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def hermite_eval(p, cell: int, h: float, u: float, v: float, w: float):
     """Tricubic Hermite interpolant of the stored potential (per unit G rho) and its exact gradient."""
     bu = _hermite(u)
@@ -894,14 +926,14 @@ def near_terms(p, cell: int, x: float, y: float, z: float):
     return u, gx, gy, gz
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def grid_field(p, x: float, y: float, z: float):
     """(covered, U, gx, gy, gz) from the precomputed field; covered is False outside it."""
     cell, lev, u, v, w = grid_cell(p, x, y, z)
     if cell < 0:
         return False, 0.0, 0.0, 0.0, 0.0
     val, gx, gy, gz = hermite_eval(p, cell, p.grid_h[lev], u, v, w)
-    if p.cell_face_ptr[cell + 1] > p.cell_face_ptr[cell] or p.cell_edge_ptr[cell + 1] > p.cell_edge_ptr[cell]:
+    if p.cell_edge_ptr[cell + 1] > p.cell_edge_ptr[cell]:
         nu, nx, ny, nz = near_terms(p, cell, x, y, z)
         val += nu
         gx += nx
@@ -916,7 +948,7 @@ def grid_field(p, x: float, y: float, z: float):
 # ---------------------------------------------------------------------------------------------
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def polyhedron_acceleration(p, x: float, y: float, z: float):
     """Gravitational acceleration grad U (m/s^2): precomputed field where it covers, else the direct sum."""
     if p.grid_on != 0:
@@ -927,7 +959,7 @@ def polyhedron_acceleration(p, x: float, y: float, z: float):
     return gx, gy, gz
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def polyhedron_potential(p, x: float, y: float, z: float) -> float:
     """Gravitational potential U (m^2/s^2, positive; GM/r far away)."""
     if p.grid_on != 0:
@@ -938,35 +970,49 @@ def polyhedron_potential(p, x: float, y: float, z: float) -> float:
     return u
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _closest_in_cell(p, cell, x, y, z):
-    """nearest_facet over the cell's near faces (same tie rule); face -1 if none is within sd_cap.
+    """nearest_facet over the cell's near faces (same tie rule); face -1 if none is within sd_cap."""
+    return _closest_listed(p.cell_face_ptr[cell], p.cell_face_ptr[cell + 1], p.cell_faces, p.cell_face_reach,
+                           p.face_spheres, p.faces, p.vertices, p.face_normals, p.sd_cap, x, y, z)
 
-    The lists are sorted by distance from the cell centre, and a face's bounding sphere skips it
-    when it cannot beat the best so far (or the cap).
+
+@njit(cache=True)
+def _closest_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals, cap, x, y, z):
+    """The search of :func:`_closest_in_cell` over list entries start..stop-1 (plain arrays: a call with the
+    whole PolyhedronArrays costs more than the search).
+
+    The lists are sorted by distance from the cell centre, so the search stops at the first face whose
+    lower bound (``reach``) exceeds the best so far (or the cap); a face's bounding sphere skips it when it
+    cannot win either.
     """
-    cap2 = p.sd_cap * p.sd_cap
-    best = cap2 * (1.0 + 1e-12)
+    best = cap * cap * (1.0 + 1e-12)
     best_score = -np.inf
     bf = -1
     bx = 0.0
     by = 0.0
     bz = 0.0
     bfeat = 0
-    for m in range(p.cell_face_ptr[cell], p.cell_face_ptr[cell + 1]):
-        f = p.cell_faces[m]
-        sx = x - p.face_spheres[f, 0]
-        sy = y - p.face_spheres[f, 1]
-        sz = z - p.face_spheres[f, 2]
-        lb = math.sqrt(sx * sx + sy * sy + sz * sz) - p.face_spheres[f, 3]
+    for m in range(start, stop):
+        if reach[m] * reach[m] > best:
+            break  # this face and the rest of the sorted list are farther than the best so far
+        f = cell_faces[m]
+        sx = x - spheres[f, 0]
+        sy = y - spheres[f, 1]
+        sz = z - spheres[f, 2]
+        lb = math.sqrt(sx * sx + sy * sy + sz * sz) - spheres[f, 3]
         if lb > 0.0 and lb * lb > best:
             continue
-        cx, cy, cz, feat = _face_closest(p, f, x, y, z)
+        a = faces[f, 0]
+        b = faces[f, 1]
+        c = faces[f, 2]
+        cx, cy, cz, feat = closest_point_triangle(x, y, z, vt[a, 0], vt[a, 1], vt[a, 2], vt[b, 0], vt[b, 1],
+                                                  vt[b, 2], vt[c, 0], vt[c, 1], vt[c, 2])
         dx = x - cx
         dy = y - cy
         dz = z - cz
         d2 = dx * dx + dy * dy + dz * dz
-        score = dx * p.face_normals[f, 0] + dy * p.face_normals[f, 1] + dz * p.face_normals[f, 2]
+        score = dx * normals[f, 0] + dy * normals[f, 1] + dz * normals[f, 2]
         tie = bf >= 0 and abs(d2 - best) <= 1e-12 * max(best, 1e-300)
         if (d2 < best and not tie) or (tie and score > best_score):
             if d2 < best:
@@ -1544,3 +1590,25 @@ def _segment_z(rv, a, b) -> float:
     if den <= 1e-300:
         return 0.0
     return (ax * by - ay * bx) * (ra + rb) / den
+
+
+@njit(cache=True)
+def add_continuation(p, f: int, x: float, y: float, z: float, out: np.ndarray) -> None:
+    """Turn the interior node data ``out`` (as full_field8, per unit G rho) at a point below face f into the
+    exterior field continued through f: U + 2 pi d^2 with d the height above f's plane (d < 0 here).
+
+    Inside, lap U = -4 pi; the added term has Laplacian +4 pi and vanishes with its gradient on the
+    plane, so the sum is harmonic and joins the exterior field smoothly across the face.
+    """
+    nx = p.face_normals[f, 0]
+    ny = p.face_normals[f, 1]
+    nz = p.face_normals[f, 2]
+    d = nx * x + ny * y + nz * z - p.face_offsets[f]
+    k = 4.0 * math.pi
+    out[0] += 0.5 * k * d * d
+    out[1] += k * d * nx
+    out[2] += k * d * ny
+    out[3] += k * d * nz
+    out[4] += k * nx * ny
+    out[5] += k * nx * nz
+    out[6] += k * ny * nz

@@ -20,7 +20,17 @@ disk, keyed by the mesh's hash and the grid options (not the density: values are
   surface at the edge of the near patch leaves the interpolated remainder an error of about
   0.2 h^3 / near_radius^2 (per unit G rho), which sets the defaults.
 * The same near lists make the surface function cheap: the signed distance, exact within
-  ``sd_cap`` = near_radius - h_0 sqrt(3)/2 of the surface and clamped to +-sd_cap beyond.
+  ``sd_cap`` = near_radius - h_0 sqrt(3)/2 of the surface and clamped to +-sd_cap beyond. Each
+  list is sorted by distance from the cell centre with a lower bound per entry, so a search
+  stops after the first few faces.
+* ``near_radius = 0`` gives the *smooth* field: no exact terms, and every cell interpolates the
+  same node data, so the field is continuous from cell to cell (an adaptive integrator takes about
+  half the steps). Below the surface the nodes hold the exterior field continued through the
+  nearest facet f, U_in + 2 pi G rho d_f^2 (d_f the depth below f's plane): harmonic, and joined to
+  the outside without the jump of the Hessian that the interior field has there, like the
+  ellipsoid's analytic continuation. Only the exterior, where a marker flies, is physical.
+  What no polynomial follows then is the logarithmic edge singularity: within a metre of sharp
+  edges the error reaches ~6e-3 (median ~1e-4 there, ~1e-5 ten metres up).
 
 The build measures the largest error against the direct formula at random points where a marker
 can be (:func:`measure_error`, stored in ``FieldGrid.errors``); docs/benchmarks.md records it for
@@ -47,7 +57,10 @@ from . import _polyhedron_kernels as _pk
 if TYPE_CHECKING:  # pragma: no cover
     from .polyhedron import Polyhedron
 
-FORMAT_VERSION = 2
+FORMAT_VERSION = 4
+#: the PolyhedronArrays fields a grid provides
+_GRID_FIELDS = ("cell_sign", "grid_origin", "grid_h", "grid_dims", "grid_cell_offset", "grid_cell_slot", "cell_corners",
+                "node_data", "cell_face_ptr", "cell_faces", "cell_face_reach", "cell_edge_ptr", "cell_edges")
 _SQRT3_2 = math.sqrt(3.0) / 2.0
 
 
@@ -56,7 +69,14 @@ class FieldGridSpec:
     """Options of the precomputed field. Lengths in metres; None picks a default from the body.
 
     spacing: level-0 lattice spacing h_0 (default mean_radius / 32). near_radius: faces this close
-    to a level-0 cell centre are summed exactly (default 4.5 h_0). inner_depth: how far below the
+    to a level-0 cell centre are summed exactly at run time (default 4.5 h_0: max error ~1e-4);
+    0 selects the *smooth* field instead: no exact terms, one interpolant shared by neighbouring
+    cells and continued smoothly below the surface — several times faster per call and with fewer
+    integration steps, but off by up to ~6e-3 within a metre of sharp mesh edges (docs/benchmarks.md).
+    distance_cap: with near_radius = 0, the surface function is the exact signed distance up to this
+    far from the surface and clamped beyond (default 3 h_0; with exact near terms the cap is
+    near_radius - h_0 sqrt(3)/2). Both caps never exceed the clearance of level 1.
+    inner_depth: how far below the
     surface level 0 reaches (default h_0 / 4). far_margin, far_growth: clearance of the coarser
     levels from the surface, far_margin h_k (h_k / h_0)^far_growth. max_height: how far above the
     surface the grid reaches (default 1.2 mean radii); beyond it the direct sum is used.
@@ -66,6 +86,7 @@ class FieldGridSpec:
 
     spacing: float | None = None
     near_radius: float | None = None
+    distance_cap: float | None = None
     inner_depth: float | None = None
     far_margin: float = 1.5
     far_growth: float = 0.5
@@ -76,20 +97,22 @@ class FieldGridSpec:
     def resolved(self, body: "Polyhedron") -> "FieldGridSpec":
         """The spec with every default filled in and every value checked (ValueError names the option)."""
         h0 = body.mean_radius / 32.0 if self.spacing is None else _positive(self.spacing, "spacing")
-        rn = 4.5 * h0 if self.near_radius is None else _positive(self.near_radius, "near_radius")
+        rn = 4.5 * h0 if self.near_radius is None else float(self.near_radius)
+        if not (math.isfinite(rn) and (rn == 0.0 or rn >= _SQRT3_2 * h0)):
+            raise ValueError(f"near_radius must be 0 (smooth field) or at least the cell half-diagonal "
+                             f"{_SQRT3_2 * h0:.4g} m, got {self.near_radius!r}")
+        cap = 3.0 * h0 if self.distance_cap is None else _positive(self.distance_cap, "distance_cap")
         din = 0.25 * h0 if self.inner_depth is None else _positive(self.inner_depth, "inner_depth")
         top = 1.2 * body.mean_radius if self.max_height is None else _positive(self.max_height, "max_height")
         if not (math.isfinite(self.far_margin) and self.far_margin >= 1.0):
             raise ValueError(f"far_margin must be a number >= 1 (cells of clearance), got {self.far_margin!r}")
         if not (math.isfinite(self.far_growth) and 0.0 <= self.far_growth <= 1.0):
             raise ValueError(f"far_growth must lie in [0, 1], got {self.far_growth!r}")
-        if rn < _SQRT3_2 * h0:
-            raise ValueError(f"near_radius must be at least the cell half-diagonal {_SQRT3_2 * h0:.4g} m, got {rn!r}")
         if not (isinstance(self.verify_points, int) and self.verify_points >= 0):
             raise ValueError(f"verify_points must be an integer >= 0, got {self.verify_points!r}")
         if h0 > body.bounding_radius:
             raise ValueError(f"spacing must be below the bounding radius {body.bounding_radius:.6g} m, got {h0!r}")
-        return FieldGridSpec(spacing=h0, near_radius=rn, inner_depth=din, far_margin=float(self.far_margin),
+        return FieldGridSpec(spacing=h0, near_radius=rn, distance_cap=cap, inner_depth=din, far_margin=float(self.far_margin),
                              far_growth=float(self.far_growth), max_height=top, verify_points=self.verify_points,
                              cache=self.cache)
 
@@ -124,7 +147,8 @@ class FieldGrid:
 
     @property
     def n_near_cells(self) -> int:
-        ptr = self.arrays["cell_face_ptr"]
+        """Cells whose nearby faces and edges are summed exactly (none in the smooth field)."""
+        ptr = self.arrays["cell_edge_ptr"]
         return int(np.count_nonzero(np.diff(ptr)))
 
     @property
@@ -193,6 +217,8 @@ def _load(path: Path, spec: FieldGridSpec, mesh_hash: str) -> FieldGrid | None:
     if meta.get("mesh") != mesh_hash or meta.get("version") != FORMAT_VERSION:
         return None
     ref = _pk.empty_polyhedron_arrays()
+    if set(arrays) != set(_GRID_FIELDS) | {"sd_cap"}:
+        return None
     for k, a in arrays.items():
         if k == "sd_cap":
             continue
@@ -216,11 +242,10 @@ class LevelSpec:
     h: float
     lo: float
     hi: float
-    near_radius: float = 0.0  # > 0: faces within this distance of the cell centre are summed exactly
 
 
 def plan_levels(body: "Polyhedron", spec: FieldGridSpec) -> list[LevelSpec]:
-    """The lattices for ``spec`` (resolved): level 0 with exact near terms, coarser ones clear of the surface."""
+    """The lattices for ``spec`` (resolved): level 0 across the surface, coarser ones clear of it."""
     h0 = spec.spacing
     levels: list[LevelSpec] = []
     k = 0
@@ -229,7 +254,7 @@ def plan_levels(body: "Polyhedron", spec: FieldGridSpec) -> list[LevelSpec]:
         lo = -spec.inner_depth if k == 0 else _margin(spec, h)
         nxt = _margin(spec, 2.0 * h) + math.sqrt(3.0) * 2.0 * h
         hi = min(nxt, spec.max_height)
-        levels.append(LevelSpec(h=h, lo=lo, hi=hi, near_radius=spec.near_radius if k == 0 else 0.0))
+        levels.append(LevelSpec(h=h, lo=lo, hi=hi))
         if hi >= spec.max_height:
             return levels
         k += 1
@@ -271,7 +296,6 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
     node_pos = []
     n_cells = 0
     n_nodes = 0
-    near_of_cell = []
     cent_of_cell = []
     for lev, (origin, h, dims, active, centres, _) in enumerate(lattices):
         nx, ny, nz = (int(d) for d in dims)
@@ -294,7 +318,6 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
         node_pos.append(origin + h * np.stack([jx, jy, jz], axis=1))
         n_cells += len(ids)
         n_nodes += len(uniq)
-        near_of_cell.append(np.full(len(ids), levels[lev].near_radius))
         cent_of_cell.append(centres[ids])
     corners = np.concatenate(cell_corners)
     nodes = np.ascontiguousarray(np.concatenate(node_pos))
@@ -302,44 +325,57 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
     node_data = _full_at(p, nodes)
     t_nodes = time.perf_counter() - t_nodes
 
-    # exact near terms: faces within near_radius of the cell centre, and all their edges
-    radius = np.concatenate(near_of_cell)
+    sd_cent = np.concatenate([lt[5] for lt in lattices])
+    hd_cell = np.concatenate([np.full(np.count_nonzero(lt[3]), _SQRT3_2 * lt[1]) for lt in lattices])
     cent = np.ascontiguousarray(np.concatenate(cent_of_cell))
-    want = np.flatnonzero(radius > 0.0)
-    face_ptr_w, faces_near = _faces_near(p, np.ascontiguousarray(cent[want]), radius[want])
-    _sort_lists(p, np.ascontiguousarray(cent[want]), face_ptr_w, faces_near)
+    level0 = np.arange(n_cells) < len(lattices[0][5])
+    t_near = time.perf_counter()
+    n_inside = 0
+    if spec.near_radius > 0.0:
+        # exact near terms: faces within near_radius of a level-0 cell centre, and all their edges
+        cap = min([spec.near_radius - _SQRT3_2 * levels[0].h] + [lv.lo for lv in levels[1:]])
+        want = np.flatnonzero(level0)
+        radius = np.full(len(want), spec.near_radius)
+    else:
+        # smooth: below the surface, the continuation of the exterior field (see the module docstring); the
+        # lists only serve the surface function: the faces that can be nearest to a point of the cell
+        n_inside = _continue_inside(p, nodes, node_data)
+        cap = min([spec.distance_cap] + [lv.lo for lv in levels[1:]])
+        want = np.flatnonzero(np.abs(sd_cent) - hd_cell <= cap)
+        radius = np.minimum(np.abs(sd_cent[want]) + 2.0 * hd_cell[want], cap + hd_cell[want])
+    face_ptr_w, faces_near = _faces_near(p, np.ascontiguousarray(cent[want]), radius)
+    reach = np.empty(len(faces_near))
+    _sort_lists(p, np.ascontiguousarray(cent[want]), hd_cell[want], face_ptr_w, faces_near, reach)
     counts = np.zeros(n_cells, dtype=np.int64)
     counts[want] = np.diff(face_ptr_w)
     face_ptr = np.zeros(n_cells + 1, dtype=np.int64)
     face_ptr[1:] = np.cumsum(counts)
-    edge_counts = np.zeros(n_cells, dtype=np.int64)
-    edge_lists = []
-    for m, c in enumerate(want):
-        fl = faces_near[face_ptr_w[m]:face_ptr_w[m + 1]]
-        if len(fl):
-            el = np.unique(p.face_edges[fl].ravel())
+    faces_near = faces_near.astype(np.int32)
+    edge_ptr = np.zeros(n_cells + 1, dtype=np.int64)
+    edges_near = np.zeros(0, dtype=np.int32)
+    if spec.near_radius > 0.0:
+        edge_counts = np.zeros(n_cells, dtype=np.int64)
+        edge_lists = []
+        for c in np.flatnonzero(counts > 0):
+            el = np.unique(p.face_edges[faces_near[face_ptr[c]:face_ptr[c + 1]]].ravel())
             edge_lists.append(el)
             edge_counts[c] = len(el)
-    edge_ptr = np.zeros(n_cells + 1, dtype=np.int64)
-    edge_ptr[1:] = np.cumsum(edge_counts)
-    edges_near = (np.concatenate(edge_lists) if edge_lists else np.zeros(0, dtype=np.int64)).astype(np.int32)
-    faces_near = faces_near.astype(np.int32)
-    # private corner rows for near cells: full values minus the exact near-term jets
-    near_cells = np.flatnonzero(counts > 0)
-    t_near = time.perf_counter()
-    if len(near_cells):
-        priv = np.empty((len(near_cells) * 8, 8))
-        _near_corner_data(p, near_cells, corners, nodes, node_data, face_ptr, faces_near, edge_ptr, edges_near, priv)
-        corners[near_cells] = np.arange(n_nodes, n_nodes + len(priv), dtype=np.int32).reshape(-1, 8)
-        node_data = np.concatenate([node_data, priv])
+        edge_ptr[1:] = np.cumsum(edge_counts)
+        if edge_lists:
+            edges_near = np.concatenate(edge_lists).astype(np.int32)
+        # private corner rows for near cells: full values minus the exact near-term jets
+        near_cells = np.flatnonzero(counts > 0)
+        if len(near_cells):
+            priv = np.empty((len(near_cells) * 8, 8))
+            _near_corner_data(p, near_cells, corners, nodes, node_data, face_ptr, faces_near, edge_ptr, edges_near,
+                              priv)
+            corners[near_cells] = np.arange(n_nodes, n_nodes + len(priv), dtype=np.int32).reshape(-1, 8)
+            node_data = np.concatenate([node_data, priv])
     t_near = time.perf_counter() - t_near
-    sd_cent = np.concatenate([lt[5] for lt in lattices])
-    hd_cell = np.concatenate([np.full(np.count_nonzero(lt[3]), _SQRT3_2 * lt[1]) for lt in lattices])
     cell_sign = np.where(sd_cent >= 0.0, 1, -1).astype(np.int8)
     cell_sign[np.abs(sd_cent) <= hd_cell] = 0  # the cell may straddle the surface
-    caps = [levels[0].near_radius - _SQRT3_2 * levels[0].h] + [lv.lo for lv in levels[1:]]
     arrays = dict(
-        sd_cap=np.array(max(min(caps), 0.0)),
+        sd_cap=np.array(cap),
         cell_sign=cell_sign,
         grid_origin=np.ascontiguousarray(np.array([lt[0] for lt in lattices], dtype=np.float64)),
         grid_h=np.array([lt[1] for lt in lattices], dtype=np.float64),
@@ -350,11 +386,12 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
         node_data=np.ascontiguousarray(node_data, dtype=np.float32),
         cell_face_ptr=face_ptr,
         cell_faces=faces_near,
+        cell_face_reach=reach,
         cell_edge_ptr=edge_ptr,
         cell_edges=edges_near,
     )
     grid = FieldGrid(spec=spec, mesh_hash=body.mesh_hash, arrays=arrays)
-    grid.timings = {"nodes": t_nodes, "near": t_near, "n_nodes": float(n_nodes), "n_near_cells": float(len(near_cells))}
+    grid.timings = {"nodes": t_nodes, "near": t_near, "n_nodes": float(n_nodes), "n_inside_nodes": float(n_inside)}
     if spec.verify_points:
         grid.errors = measure_error(body, grid, spec.verify_points)
     grid.build_seconds = time.perf_counter() - t0
@@ -384,21 +421,42 @@ def sample_flight_points(body: "Polyhedron", n: int, max_height: float, inner_de
     return np.ascontiguousarray(pts + nrm * heights[:, None] + jitter)
 
 
+def exterior_field(body: "Polyhedron", points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(U, g, inside) of the exterior field, exact: the direct sum outside the body, and below the surface its
+    continuation through the nearest facet (what the precomputed field tabulates there)."""
+    pts = np.ascontiguousarray(points, dtype=np.float64)
+    p = body.arrays._replace(g_rho=1.0)
+    data = _full_at(p, pts)
+    flags = np.zeros(len(pts), dtype=np.int8)
+    run_chunked(lambda lo, hi: _continue_fill(p, pts, data, flags, lo, hi), len(pts), chunk=4096)
+    k = body.arrays.g_rho
+    return k * data[:, 0], k * np.ascontiguousarray(data[:, 1:4]), flags.astype(bool)
+
+
 def measure_error(body: "Polyhedron", grid: FieldGrid, n: int, points: np.ndarray | None = None) -> dict[str, float]:
-    """Largest relative error of |g| (|g_grid - g| / |g|) and of U against the direct sum, over covered points."""
+    """Largest relative errors of |g| (|g_grid - g| / |g|) and of U against the field the grid stands for (the
+    direct sum; for the smooth field below the surface, :func:`exterior_field`), over covered points: all of
+    them (``g_rel_max``), those outside the body where a marker flies (``g_rel_max_outside``) and those below
+    the surface (``g_rel_max_inside``)."""
     spec = grid.spec
     if points is None:
         points = sample_flight_points(body, n, spec.max_height, spec.inner_depth)
     p_grid = grid.attach(body.arrays)
     u_g, g_g, covered = _grid_many(p_grid, points)
-    u_d, g_d = body.direct_field(points)
+    u_d, g_d, inside = exterior_field(body, points)
+    if spec.near_radius > 0.0:  # exact near terms: the grid follows the true field inside too
+        u_d, g_d = body.direct_field(points)
     cov = covered.astype(bool)
     if not cov.any():
         return {"g_rel_max": float("nan"), "u_rel_max": float("nan"), "covered_fraction": 0.0, "points": float(n)}
-    g_err = np.linalg.norm(g_g - g_d, axis=1)[cov] / np.linalg.norm(g_d, axis=1)[cov]
-    u_err = np.abs(u_g - u_d)[cov] / np.abs(u_d)[cov]
-    return {"g_rel_max": float(g_err.max()), "g_rel_median": float(np.median(g_err)),
-            "u_rel_max": float(u_err.max()), "covered_fraction": float(cov.mean()), "points": float(len(points))}
+    g_err = np.linalg.norm(g_g - g_d, axis=1) / np.linalg.norm(g_d, axis=1)
+    u_err = np.abs(u_g - u_d) / np.abs(u_d)
+    out_ = cov & ~inside
+    in_ = cov & inside
+    return {"g_rel_max": float(g_err[cov].max()), "g_rel_median": float(np.median(g_err[cov])),
+            "g_rel_max_outside": float(g_err[out_].max(initial=0.0)),
+            "g_rel_max_inside": float(g_err[in_].max(initial=0.0)),
+            "u_rel_max": float(u_err[cov].max()), "covered_fraction": float(cov.mean()), "points": float(len(points))}
 
 
 def _grid_many(p, points):
@@ -505,22 +563,21 @@ def _near_fill(p, centres, radius, buf, counts, lo, hi):
 
 
 @njit(cache=True)
-def _sort_lists(p, centres, ptr, faces):
-    """Order each cell's near faces by the distance of their centroid from the cell centre."""
+def _sort_lists(p, centres, half_diagonal, ptr, faces, reach):
+    """Order each cell's faces by their distance from the cell centre, and store in ``reach`` a lower bound of
+    the distance from any point of the cell to each face (so a search can stop at the first that cannot win)."""
     for i in range(centres.shape[0]):
         a = ptr[i]
         b = ptr[i + 1]
-        if b - a < 2:
-            continue
         d = np.empty(b - a)
         for m in range(a, b):
-            f = faces[m]
-            d[m - a] = ((p.face_spheres[f, 0] - centres[i, 0]) ** 2 + (p.face_spheres[f, 1] - centres[i, 1]) ** 2
-                        + (p.face_spheres[f, 2] - centres[i, 2]) ** 2)
+            cx, cy, cz, _ = _pk._face_closest(p, faces[m], centres[i, 0], centres[i, 1], centres[i, 2])
+            d[m - a] = math.sqrt((cx - centres[i, 0]) ** 2 + (cy - centres[i, 1]) ** 2 + (cz - centres[i, 2]) ** 2)
         order = np.argsort(d)
         seg = faces[a:b].copy()
         for m in range(b - a):
             faces[a + m] = seg[order[m]]
+            reach[a + m] = max(d[order[m]] - half_diagonal[i], 0.0) * (1.0 - 1e-12)
 
 
 def _near_corner_data(p, near_cells, corners, nodes, node_data, face_ptr, faces, edge_ptr, edges, out):
@@ -545,3 +602,24 @@ def _near_corner_fill(p, near_cells, corners, nodes, node_data, face_ptr, faces,
                 _pk.face_jet8(p, faces[j], x, y, z, jet)
             for q in range(8):
                 out[8 * m + k, q] = node_data[row, q] - jet[q]
+
+
+def _continue_inside(p, nodes: np.ndarray, data: np.ndarray) -> int:
+    """Replace the data of nodes below the surface by the exterior field's continuation; returns their count."""
+    flags = np.zeros(len(nodes), dtype=np.int8)
+    run_chunked(lambda lo, hi: _continue_fill(p, nodes, data, flags, lo, hi), len(nodes), chunk=4096)
+    return int(flags.sum())
+
+
+@njit(cache=True, nogil=True)
+def _continue_fill(p, nodes, data, flags, lo, hi):
+    for i in range(lo, hi):
+        x = nodes[i, 0]
+        y = nodes[i, 1]
+        z = nodes[i, 2]
+        f, cx, cy, cz, feat, d2 = _pk.nearest_facet(p, x, y, z)
+        nx, ny, nz = _pk._pseudo_normal(p, f, feat)
+        if d2 == 0.0 or (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0:
+            continue
+        _pk.add_continuation(p, f, x, y, z, data[i])
+        flags[i] = 1

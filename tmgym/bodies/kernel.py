@@ -110,7 +110,7 @@ def surface_normal(model, x: float, y: float, z: float):
     raise NotImplementedError("call from numba-compiled code, or use Body.normal")
 
 
-@overload(gravity, jit_options={"cache": True})
+@overload(gravity, jit_options={"cache": True}, inline="always")
 def _gravity(model, x, y, z):
     if _is_ellipsoid(model):
         return lambda model, x, y, z: ellipsoid_acceleration(model.semi_axes[0], model.semi_axes[1],
@@ -120,7 +120,7 @@ def _gravity(model, x, y, z):
     return None
 
 
-@overload(potential, jit_options={"cache": True})
+@overload(potential, jit_options={"cache": True}, inline="always")
 def _potential(model, x, y, z):
     if _is_ellipsoid(model):
         return lambda model, x, y, z: ellipsoid_potential(model.semi_axes[0], model.semi_axes[1],
@@ -130,7 +130,7 @@ def _potential(model, x, y, z):
     return None
 
 
-@overload(surface_function, jit_options={"cache": True})
+@overload(surface_function, jit_options={"cache": True}, inline="always")
 def _surface_function(model, x, y, z):
     if _is_ellipsoid(model):
         return lambda model, x, y, z: ellipsoid_surface_function(model.semi_axes[0], model.semi_axes[1],
@@ -140,7 +140,7 @@ def _surface_function(model, x, y, z):
     return None
 
 
-@overload(surface_distance, jit_options={"cache": True})
+@overload(surface_distance, jit_options={"cache": True}, inline="always")
 def _surface_distance(model, x, y, z):
     if _is_ellipsoid(model):
         def impl(model, x, y, z):
