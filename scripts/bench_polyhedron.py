@@ -26,6 +26,7 @@ from pathlib import Path
 import numpy as np
 
 SHAPE = Path(__file__).resolve().parents[1].parent / "shared" / "shapes" / "castalia.obj"
+SMOOTH = {"near_radius": 0.0}  # the smooth precomputed field
 
 
 def _median_time(fn, repeats: int) -> tuple[float, list[float]]:
@@ -87,11 +88,14 @@ def bench_trajectories(bodies: dict, n_sites: int, repeats: int, e: float = 0.1,
         simulate(body, p0[0], v0[0], restitution=e)  # compile
         per = []
         status = []
+        steps = []
         for i in range(len(p0)):
             m, _ = _median_time(lambda: simulate(body, p0[i], v0[i], restitution=e), repeats)
             per.append(m)
-            status.append(simulate(body, p0[i], v0[i], restitution=e).status)
-        out[name] = {"median_s": statistics.median(per), "per_site": per,
+            r = simulate(body, p0[i], v0[i], restitution=e)
+            status.append(r.status)
+            steps.append(r.n_steps)
+        out[name] = {"median_s": statistics.median(per), "per_site": per, "steps": statistics.median(steps),
                      "settled": sum(s == "settled" for s in status), "n": len(per)}
     return out
 
@@ -154,20 +158,22 @@ def main(argv=None) -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"tmgym threads {default_threads()}; load average {os.getloadavg()[0]:.1f}")
     castalia = Polyhedron.from_file(SHAPE, unit="km", density=3000.0, rotation_period=19 * 3600.0, mean_radius=265.0)
-    t = time.perf_counter()
-    grid = load_or_build(castalia, FieldGridSpec())
-    t_grid = time.perf_counter() - t
+    for label, kw in (("default FieldGridSpec: exact near terms", {}), ("smooth: FieldGridSpec(near_radius=0)", SMOOTH)):
+        t = time.perf_counter()
+        grid = load_or_build(castalia, FieldGridSpec(**kw))
+        t_grid = time.perf_counter() - t
+        print(f"\n### Precomputed field (Castalia, {label})\n\n{grid.summary()}\n"
+              f"load_or_build here: {t_grid:.1f} s; errors vs the direct sum: {grid.errors}", flush=True)
     gridded = castalia.with_field("grid")
-    print(f"\n### Precomputed field (Castalia, default FieldGridSpec)\n\n{grid.summary()}\n"
-          f"load_or_build here: {t_grid:.1f} s; errors vs the direct sum: {grid.errors}", flush=True)
+    smooth = castalia.with_field("grid", **SMOOTH)
 
     if "direct" not in args.skip:
         _print_direct(bench_direct(castalia, args.points, args.direct_repeats))
     if "trajectories" not in args.skip:
-        _print_trajectories(castalia, gridded, args)
+        _print_trajectories(castalia, gridded, smooth, args)
     if "calls" not in args.skip:
         calls = bench_calls({"nominal ellipsoid": Ellipsoid.nominal(), "Castalia, grid": gridded,
-                             "Castalia, direct": castalia})
+                             "Castalia, smooth grid": smooth, "Castalia, direct": castalia})
         print("\n### Per call, points 0-50 m above the surface (compiled loop, one thread)\n")
         print("| body | gravity us | surface function us |\n|---|---:|---:|")
         for name, r in calls.items():
@@ -183,20 +189,20 @@ def _print_direct(d: dict) -> None:
           f"all tmgym {['%.3f' % x for x in d['all_ours']]}, all pg {['%.3f' % x for x in d['all_pg']]}", flush=True)
 
 
-def _print_trajectories(castalia, gridded, args) -> None:
+def _print_trajectories(castalia, gridded, smooth, args) -> None:
     from tmgym.bodies import Ellipsoid
 
-    bodies = {"nominal ellipsoid": Ellipsoid.nominal(), "Castalia, grid": gridded}
+    bodies = {"nominal ellipsoid": Ellipsoid.nominal(), "Castalia, grid": gridded, "Castalia, smooth grid": smooth}
     tr = bench_trajectories(bodies, args.sites, args.repeats)
     tr_direct = bench_trajectories({"Castalia, direct": castalia}, max(2, args.sites // 6), 1)
     tr.update(tr_direct)
     base = tr["nominal ellipsoid"]["median_s"]
     print(f"\n### One trajectory, e = 0.1, released 100 m above a site at eq. (11) speed (single call, median over "
           f"sites of the median of {args.repeats} repeats)\n")
-    print("| body | sites | settled | median ms | ratio to ellipsoid |\n|---|---:|---:|---:|---:|")
+    print("| body | sites | settled | steps (median) | median ms | ratio to ellipsoid |\n|---|---:|---:|---:|---:|---:|")
     for name, r in tr.items():
-        print(f"| {name} | {r['n']} | {r['settled']} | {r['median_s'] * 1e3:.2f} | {r['median_s'] / base:.1f} |",
-              flush=True)
+        print(f"| {name} | {r['n']} | {r['settled']} | {r['steps']:.0f} | {r['median_s'] * 1e3:.2f} | "
+              f"{r['median_s'] / base:.1f} |", flush=True)
 
 
 if __name__ == "__main__":

@@ -1043,29 +1043,56 @@ def polyhedron_surface_function(p, x: float, y: float, z: float) -> float:
     """Signed distance (m) to the nearest facet: continuous, > 0 outside, < 0 inside, 0 on the mesh.
 
     With the precomputed field on it is clamped to +-sd_cap (the reach of the cells' near lists),
-    which keeps it exact near the surface and O(1) away from it.
+    which keeps it exact near the surface and O(1) away from it. (Not inlined: numba's IR inliner
+    mis-scopes its branch variables inside the engine's loops, numba issue #7802.)
     """
-    if p.grid_on == 0:
-        return signed_distance(p, x, y, z)
-    cap = p.sd_cap
-    cell, _, _, _, _ = grid_cell(p, x, y, z)
-    if cell >= 0:
-        sgn = p.cell_sign[cell]
-        if p.cell_face_ptr[cell + 1] == p.cell_face_ptr[cell]:
-            return cap * sgn  # no face within the cap of this cell
-        f, cx, cy, cz, feat, d2 = _closest_in_cell(p, cell, x, y, z)
-        if f >= 0:
-            if d2 == 0.0:
-                return 0.0
-            nx, ny, nz = _pseudo_normal(p, f, feat)
-            d = math.sqrt(d2)
-            return d if (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0 else -d
-        if sgn != 0:
-            return cap * sgn  # farther than the cap, on the known side of a cell that does not straddle
-    elif x * x + y * y + z * z > (p.grid_bound + cap) ** 2:
-        return cap
-    d = signed_distance(p, x, y, z)
-    return min(d, cap) if d >= 0.0 else max(d, -cap)
+    exact = p.grid_on == 0
+    out = 0.0
+    if not exact:
+        cap = p.sd_cap
+        cell, _, _, _, _ = grid_cell(p, x, y, z)
+        if cell >= 0:
+            sgn = p.cell_sign[cell]
+            start = p.cell_face_ptr[cell]
+            stop = p.cell_face_ptr[cell + 1]
+            out = cap * sgn  # no face within the cap of this cell, or none nearer than the cap
+            if stop > start:
+                out = _signed_listed(start, stop, p.cell_faces, p.cell_face_reach, p.face_spheres, p.faces,
+                                     p.vertices, p.face_normals, p.vertex_pseudo, p.edge_pseudo, p.face_edges,
+                                     cap, sgn, x, y, z)
+                exact = math.isnan(out)  # none within the cap in a cell that may straddle the surface
+        elif x * x + y * y + z * z > (p.grid_bound + cap) ** 2:
+            out = cap
+        else:
+            exact = True
+    if exact:
+        out = signed_distance(p, x, y, z)
+        if p.grid_on != 0:
+            out = min(out, p.sd_cap) if out >= 0.0 else max(out, -p.sd_cap)
+    return out
+
+
+@njit(cache=True)
+def _signed_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals, vertex_pseudo, edge_pseudo,
+                   face_edges, cap, sgn, x, y, z) -> float:
+    """Signed distance from a cell's list (see :func:`_closest_listed`); cap * sgn when no face is within the
+    cap, NaN when that leaves the side unknown (sgn == 0)."""
+    f, cx, cy, cz, feat, d2 = _closest_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals, cap,
+                                              x, y, z)
+    if f < 0:
+        return cap * sgn if sgn != 0 else math.nan
+    if d2 == 0.0:
+        return 0.0
+    if feat == 0:
+        nx, ny, nz = normals[f, 0], normals[f, 1], normals[f, 2]
+    elif feat <= 3:
+        v = faces[f, feat - 1]
+        nx, ny, nz = vertex_pseudo[v, 0], vertex_pseudo[v, 1], vertex_pseudo[v, 2]
+    else:
+        e = face_edges[f, feat - 4]
+        nx, ny, nz = edge_pseudo[e, 0], edge_pseudo[e, 1], edge_pseudo[e, 2]
+    d = math.sqrt(d2)
+    return d if (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0 else -d
 
 
 @njit(cache=True)

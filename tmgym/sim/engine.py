@@ -97,20 +97,43 @@ def _record_point(out, i: int, t: float, x: float, y: float, z: float, vx: float
 def _locate_impact(model, y0, f0, y1, f1, h, s_lo, s_hi, p, k, tmp, ycross, fcross):
     """Step fraction and exact state (ycross, fcross) of the first crossing in (s_lo, s_hi].
 
-    Bisection on the dense output brackets the root; Newton on exact re-integrations from y0 then
-    polishes it. Returns the step length to the crossing.
+    The Illinois variant of regula falsi on the dense output (superlinear; a bisection step whenever
+    it stalls) brackets the root; Newton on exact re-integrations from y0 then polishes it. Returns
+    the step length to the crossing.
     """
     speed = math.sqrt(y0[3] ** 2 + y0[4] ** 2 + y0[5] ** 2) + math.sqrt(y1[3] ** 2 + y1[4] ** 2 + y1[5] ** 2)
-    for _ in range(60):
-        if (s_hi - s_lo) * h * speed < 0.1 * p.impact_tolerance:
+    qx, qy, qz = hermite_position(y0, f0, y1, f1, h, s_lo)
+    g_lo = surface_function(model, qx, qy, qz)
+    qx, qy, qz = hermite_position(y0, f0, y1, f1, h, s_hi)
+    g_hi = surface_function(model, qx, qy, qz)
+    side = 0
+    s_new = s_hi
+    for it in range(60):
+        width = s_hi - s_lo
+        if width * h * speed < 0.1 * p.impact_tolerance:
             break
-        s_mid = 0.5 * (s_lo + s_hi)
-        qx, qy, qz = hermite_position(y0, f0, y1, f1, h, s_mid)
-        if surface_function(model, qx, qy, qz) > 0.0:
-            s_lo = s_mid
+        s_new = s_hi - g_hi * width / (g_hi - g_lo) if g_lo > g_hi else 0.5 * (s_lo + s_hi)
+        if not (s_lo < s_new < s_hi) or it % 8 == 7:  # out of the bracket, or a safeguard bisection
+            s_new = 0.5 * (s_lo + s_hi)
+        qx, qy, qz = hermite_position(y0, f0, y1, f1, h, s_new)
+        g_new = surface_function(model, qx, qy, qz)
+        if abs(g_new) < 0.1 * p.impact_tolerance:
+            break
+        if g_new > 0.0:
+            s_lo = s_new
+            g_lo = g_new
+            if side == -1:
+                g_hi *= 0.5  # Illinois: the end kept twice in a row counts half
+            side = -1
         else:
-            s_hi = s_mid
-    hc = 0.5 * (s_lo + s_hi) * h
+            s_hi = s_new
+            g_hi = g_new
+            if side == 1:
+                g_lo *= 0.5
+            side = 1
+    else:
+        s_new = 0.5 * (s_lo + s_hi)
+    hc = s_new * h
     for _ in range(8):
         dopri5_step(model, y0, f0, hc, k, tmp, ycross, fcross, p.rtol, p.atol)
         d = surface_distance(model, ycross[0], ycross[1], ycross[2])
