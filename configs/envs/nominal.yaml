@@ -12,7 +12,8 @@ split: all                 # all | train | heldout
 restitution: 0.1           # a number, or [low, high] drawn uniformly per episode
 friction: 0.0
 scale_height: 0.02         # m
-max_time: 86400.0          # s
+max_time: 12000.0          # s; = timeout_penalty * time_scale_s / time_weight, so a marker settling at the
+                           # limit scores the time-out's -20: a longer limit pays time-outs over slow settling
 release:                   # a number pins a parameter; [low, high] maps an action in [-1, 1]
   offset_east_m: [-50.0, 50.0]
   offset_north_m: [-50.0, 50.0]

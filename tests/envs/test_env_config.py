@@ -1,6 +1,7 @@
 """The env config: YAML = kwargs = typed fields; bad configs are refused by name; sites and their split."""
 
 import math
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -8,7 +9,7 @@ import pytest
 
 import tmgym  # noqa: F401  (registers the env)
 from tmgym.bodies import Ellipsoid
-from tmgym.envs.config import ENV_CONFIG_DIR, TMReleaseConfig, load_config
+from tmgym.envs.config import ENV_CONFIG_DIR, RewardCliffWarning, TMReleaseConfig, load_config
 from tmgym.envs.site_pool import build_site_pool
 
 
@@ -103,3 +104,19 @@ def test_box_sites_stay_inside_the_box_also_across_the_antimeridian():
     assert np.all((t.lat_deg >= -20.0) & (t.lat_deg <= 30.0))
     assert np.all((t.lon_deg >= 160.0) | (t.lon_deg <= -170.0))
     assert 240 <= len(t) <= 360  # about n_sites, from a lattice sized to the box
+
+
+def test_a_time_limit_that_pays_time_outs_warns_by_name():
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the defaults, and a limit exactly at the penalty, do not warn
+        load_config("nominal")
+        load_config(max_time=24000.0, reward={"time_weight": 0.5})  # 0.5 * 24000 / 600 = 20
+    with pytest.warns(RewardCliffWarning) as record:
+        cfg = load_config(max_time=86400.0)  # 86400 / 600 = 144 > 20
+    assert cfg.max_time == 86400.0  # accepted, not refused
+    text = str(record[0].message)
+    for name in ("max_time", "reward.time_weight", "reward.time_scale_s", "reward.timeout_penalty", "144",
+                 "12000 s"):
+        assert name in text
+    with pytest.warns(RewardCliffWarning, match="= 20.01 exceeds reward.timeout_penalty = 20"):
+        load_config(max_time=12006.0)

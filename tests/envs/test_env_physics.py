@@ -7,6 +7,8 @@ import pytest
 import tmgym  # noqa: F401
 from tmgym.bodies import site_properties
 from tmgym.bodies.geodesy import surface_distance
+from tmgym.envs.config import RewardCliffWarning, load_config
+from tmgym.envs.reward import SETTLED, TIMEOUT, reward as reward_of
 from tmgym.envs.release import release_for_action
 from tmgym.sim import simulate
 
@@ -28,7 +30,8 @@ def test_noise_off_outcome_equals_a_direct_simulate_call(fixed_site):
         np.testing.assert_allclose(info["release_position_m"], pos, rtol=0, atol=1e-12)
         np.testing.assert_allclose(info["release_velocity_mps"], vel, rtol=0, atol=1e-16)
         direct = simulate(body, info["release_position_m"], info["release_velocity_mps"],
-                          restitution=reset_info["restitution"], scale_height=0.02, max_time=86400.0)
+                          restitution=reset_info["restitution"], scale_height=0.02,
+                          max_time=env.unwrapped.config.max_time)
         assert info["status"] == direct.status
         assert info["n_impacts"] == direct.n_impacts
         assert info["settling_time_s"] == direct.settling_time
@@ -56,8 +59,9 @@ def test_penalties_for_escape_and_weights():
     assert reward == -7.5
     assert np.isnan(info["miss_distance_m"]) and np.isnan(info["settling_time_s"])
 
-    env = gym.make("tmgym/TMRelease-v0", sites={"kind": "fixed", "lat_deg": 0.0, "lon_deg": 45.0}, noise=None,
-                   reward={"time_weight": 2.0, "miss_weight": 0.0, "time_scale_s": 300.0})
+    with pytest.warns(RewardCliffWarning, match="timeout_penalty"):  # 2 * 12000 s / 300 s = 80 > 20
+        env = gym.make("tmgym/TMRelease-v0", sites={"kind": "fixed", "lat_deg": 0.0, "lon_deg": 45.0}, noise=None,
+                       reward={"time_weight": 2.0, "miss_weight": 0.0, "time_scale_s": 300.0})
     env.reset(seed=0)
     _, reward, _, _, info = env.step(np.zeros(5))
     assert info["status"] == "settled"
@@ -85,3 +89,33 @@ def test_dispersion_has_the_configured_size_and_is_applied(distribution):
     np.testing.assert_allclose(fi["release_position_m"] - nominal, pos_noise @ frame, atol=1e-9)
     v0 = -0.3 * site.normal[0]
     np.testing.assert_allclose(fi["release_velocity_mps"] - v0, vel_noise @ frame, atol=1e-15)
+
+
+def test_default_reward_is_continuous_and_monotone_at_the_time_limit():
+    cfg = load_config()
+    r = cfg.reward
+    # the time cost of settling exactly at max_time is the time-out penalty (both from the config)
+    assert r.time_weight * cfg.max_time / r.time_scale_s == r.timeout_penalty
+    t = np.linspace(0.0, cfg.max_time, 1001)
+    settled, _, _ = reward_of(np.full(t.size, SETTLED), t, np.zeros(t.size), r)
+    timeout, _, _ = reward_of(np.array([TIMEOUT]), np.array([np.nan]), np.array([np.nan]), r)
+    assert timeout[0] == -r.timeout_penalty
+    assert settled[-1] == timeout[0]  # continuous at the limit
+    assert np.all(np.diff(settled) < 0.0)  # slower settling always costs more ...
+    assert np.all(settled >= timeout[0])  # ... and never less than a time-out
+
+
+def test_max_time_reaches_the_simulator():
+    site = {"sites": {"kind": "fixed", "lat_deg": 0.0, "lon_deg": 45.0}, "noise": None}
+    env = gym.make("tmgym/TMRelease-v0", **site)
+    env.reset(seed=0)
+    _, _, _, _, info = env.step(np.zeros(5))
+    assert info["status"] == "settled"
+    t_settle = info["settling_time_s"]
+    # the same release under a limit shorter than its settling time times out at that limit
+    short = gym.make("tmgym/TMRelease-v0", max_time=0.5 * t_settle, **site)
+    short.reset(seed=0)
+    _, reward, _, _, info = short.step(np.zeros(5))
+    assert info["status"] == "timeout"
+    assert reward == -short.unwrapped.config.reward.timeout_penalty
+    assert info["final_time_s"] == pytest.approx(0.5 * t_settle, rel=1e-12)

@@ -10,6 +10,7 @@ refused with a ValueError that names it. See docs/environment.md for the table o
 from __future__ import annotations
 
 import copy
+import warnings
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
@@ -175,8 +176,29 @@ class RewardConfig(_Strict):
     invalid_penalty: float = Field(20.0, ge=0.0)
 
 
+class RewardCliffWarning(UserWarning):
+    """A config under which a time-out scores better than a marker settling just before ``max_time``."""
+
+
+def max_time_cost(config: "TMReleaseConfig") -> float:
+    """The time cost of settling at ``max_time``: ``time_weight * max_time / time_scale_s`` (as in the reward)."""
+    r = config.reward
+    return r.time_weight * config.max_time / r.time_scale_s
+
+
 class TMReleaseConfig(_Strict):
-    """Everything that defines a TMRelease environment variant."""
+    """Everything that defines a TMRelease environment variant.
+
+    ``max_time`` defaults to 12,000 s, not the simulator's 24 h: with the default reward a marker
+    that settles after t scores at most -t / 600 s, which is -20 = -timeout_penalty at t = 12,000 s.
+    A longer limit would pay the agent for time-outs (-20) over markers settling after 12,000 s, so
+    it would learn to make slow markers time out rather than settle, and it would simulate the
+    longest trajectories of all for nothing. At the default the time cost meets the time-out
+    penalty at the limit: the reward of a settled marker with no miss runs continuously into the
+    time-out's. A config whose ``max_time * reward.time_weight / reward.time_scale_s`` exceeds
+    ``reward.timeout_penalty`` is accepted, with a :class:`RewardCliffWarning` (not an error: a study
+    of long trajectories, or a reward that is not meant for training, may want it).
+    """
 
     body: Union[str, dict[str, Any], Body] = Field(
         "nominal", description="body spec for tmgym.bodies.load_body, a path to a configs/bodies YAML, or a Body")
@@ -185,10 +207,24 @@ class TMReleaseConfig(_Strict):
     restitution: tuple[float, float] = (0.1, 0.1)
     friction: float = Field(0.0, ge=0.0)
     scale_height: float = Field(0.02, gt=0.0, description="settling threshold on the rebound apex (m)")
-    max_time: float = Field(86400.0, gt=0.0, description="simulated-time limit per episode (s)")
+    max_time: float = Field(12000.0, gt=0.0, description="simulated-time limit per episode (s); see the class "
+                            "docstring for why 12,000 s")
     release: ReleaseConfig = Field(default_factory=ReleaseConfig)
     noise: NoiseConfig = Field(default_factory=NoiseConfig)
     reward: RewardConfig = Field(default_factory=RewardConfig)
+
+    @model_validator(mode="after")
+    def _warn_if_time_outs_pay(self) -> "TMReleaseConfig":
+        cost = max_time_cost(self)
+        if cost > self.reward.timeout_penalty:
+            limit = self.reward.timeout_penalty * self.reward.time_scale_s / self.reward.time_weight
+            warnings.warn(
+                f"max_time * reward.time_weight / reward.time_scale_s = {self.max_time:g} s * "
+                f"{self.reward.time_weight:g} / {self.reward.time_scale_s:g} s = {cost:g} exceeds "
+                f"reward.timeout_penalty = {self.reward.timeout_penalty:g}: a marker settling near max_time "
+                f"scores worse than a time-out, so an agent is paid to make slow markers time out; use "
+                f"max_time <= {limit:g} s or a larger reward.timeout_penalty", RewardCliffWarning, stacklevel=2)
+        return self
 
     @field_validator("restitution", mode="before")
     @classmethod
