@@ -9,6 +9,7 @@ per-repeat ratios.
 
     .venv/bin/python scripts/bench_env.py                # N = 64, 7 repeats
     .venv/bin/python scripts/bench_env.py --num-envs 256 --repeats 5 --config embedded_irregular
+    .venv/bin/python scripts/bench_env.py --max-time 86400   # the old 24 h default time limit
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import os
 import platform
 import statistics
 import time
+import warnings
 
 import gymnasium as gym
 import numpy as np
@@ -26,6 +28,7 @@ from gymnasium.vector import AutoresetMode
 import tmgym  # noqa: F401  (registers the env)
 from tmgym.analytic import optimal_release_speed
 from tmgym.envs import TMReleaseSB3VecEnv, TMReleaseVectorEnv
+from tmgym.envs.config import RewardCliffWarning
 from tmgym.envs.observation import decode
 from tmgym.envs.release import action_for_release
 from tmgym.sim import simulate_batch
@@ -73,13 +76,18 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--policy", choices=["random", "analytic"], default="random",
                    help="random actions in [-1, 1] (early training) or eq. (11)'s optimum per site")
+    p.add_argument("--max-time", type=float, default=None,
+                   help="the config key max_time (s) for every env (default: the config's, 12000 s nominal)")
     args = p.parse_args(argv)
     n = args.num_envs
+    overrides = {} if args.max_time is None else {"max_time": args.max_time}
+    if args.max_time is not None:  # a longer limit is asked for on purpose here; its reward warning is known
+        warnings.filterwarnings("ignore", category=RewardCliffWarning)
 
-    native = TMReleaseVectorEnv(num_envs=n, config=args.config)
+    native = TMReleaseVectorEnv(num_envs=n, config=args.config, **overrides)
     sync = gym.make_vec("tmgym/TMRelease-v0", num_envs=n, vectorization_mode="sync",
-                        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, config=args.config)
-    sb3 = TMReleaseSB3VecEnv(num_envs=n, config=args.config)
+                        vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, config=args.config, **overrides)
+    sb3 = TMReleaseSB3VecEnv(num_envs=n, config=args.config, **overrides)
     k = native.single_action_space.shape[0]
     rng = np.random.default_rng(args.seed)
     for env in (native, sync):
@@ -123,7 +131,7 @@ def main(argv: list[str] | None = None) -> None:
 
     med = {key: statistics.median(v) for key, v in rates.items()}
     print(f"tmgym/TMRelease-v0 ({args.config}), N = {n}, {args.steps} vector steps x {args.repeats} repeats, "
-          f"{args.policy} actions, SAME_STEP autoreset")
+          f"{args.policy} actions, SAME_STEP autoreset, max_time {cfg.max_time:g} s")
     print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}, "
           f"TMGYM_NUM_THREADS={os.environ.get('TMGYM_NUM_THREADS', 'all')}")
     print(f"{'':34s}{'median steps/s':>16s}{'min':>10s}{'max':>10s}")

@@ -99,8 +99,8 @@ class ReleaseCore:
         """Draw a site and a restitution for each generator (two uniforms each), then apply reset options."""
         n = len(rngs)
         u = np.empty((n, 2))
-        for i, g in enumerate(rngs):
-            u[i] = g.random(2)
+        for g, row in zip(rngs, u):  # g.random(out=row) draws what g.random(2) would
+            g.random(out=row)
         idx = self.pool.draw(u[:, 0])
         lo, hi = self.config.restitution
         e = lo + (hi - lo) * u[:, 1]
@@ -135,18 +135,51 @@ class ReleaseCore:
         return _obs.observe(episodes.features, episodes.restitution)
 
     # --- one batched step ---------------------------------------------------------------------
-    def _draw_noise(self, rngs: Sequence[np.random.Generator], rows) -> np.ndarray:
-        out = np.zeros((len(rows), 6))
+    def _draw_noise(self, rngs: Sequence[np.random.Generator], rows: np.ndarray | None = None) -> np.ndarray:
+        """(len(rows), 6) dispersions, one draw of six per generator ``rngs[i]``, i in ``rows`` (None: all).
+
+        ``g.standard_normal(out=row)`` fills the row with what ``g.standard_normal(6)`` returns.
+        """
+        gens = rngs if rows is None else [rngs[i] for i in rows]
+        out = np.zeros((len(gens), 6))
         if not self.config.noise.enabled:
             return out
-        gaussian = self.config.noise.distribution == "gaussian"
-        for j, i in enumerate(rows):
-            out[j] = rngs[i].standard_normal(6) if gaussian else rngs[i].uniform(-1.0, 1.0, 6)
+        if self.config.noise.distribution == "gaussian":
+            for g, row in zip(gens, out):
+                g.standard_normal(out=row)
+        else:
+            for g, row in zip(gens, out):
+                row[:] = g.uniform(-1.0, 1.0, 6)
         return out * self._noise_scale
 
     @staticmethod
     def _enu_to_body(v: np.ndarray, s: SiteTable) -> np.ndarray:
         return v[:, 0:1] * s.east + v[:, 1:2] * s.north + v[:, 2:3] * s.normal
+
+    def _disperse(self, episodes: Episodes, pos0: np.ndarray, vel0: np.ndarray,
+                  rngs: Sequence[np.random.Generator]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Dispersed release states (pos, vel), the noise (N, 6) and ``blocked`` (N,) bool.
+
+        A commanded point inside the body is blocked; a dispersed point inside is drawn again from
+        the same stream, up to ``_MAX_NOISE_REDRAWS`` times, then blocked. One surface evaluation
+        covers the commanded and the dispersed points.
+        """
+        s = episodes.sites
+        n = len(episodes)
+        noise = self._draw_noise(rngs)
+        pos = pos0 + self._enu_to_body(noise[:, :3], s)
+        inside = self.body.surface_function(np.concatenate([pos0, pos])) <= 0.0
+        blocked = inside[:n]
+        bad = np.flatnonzero(~blocked & inside[n:])
+        for _ in range(_MAX_NOISE_REDRAWS if self.config.noise.enabled else 0):
+            if bad.size == 0:
+                break
+            noise[bad] = self._draw_noise(rngs, bad)
+            pos[bad] = pos0[bad] + self._enu_to_body(noise[bad, :3], s.take(bad))
+            bad = bad[self.body.surface_function(pos[bad]) <= 0.0]
+        blocked[bad] = True
+        vel = vel0 + self._enu_to_body(noise[:, 3:], s)
+        return pos, vel, noise, blocked
 
     def step(self, episodes: Episodes, actions, rngs: Sequence[np.random.Generator],
              record_trajectory: bool = False) -> StepOutcome:
@@ -158,77 +191,46 @@ class ReleaseCore:
         s = episodes.sites
         params = self.scaling.to_release(a)
         pos0, vel0 = release_state(params, s.point, s.normal, s.east, s.north)
-
-        # which commanded points, and which dispersed ones, lie inside the body (one evaluation)
-        rows = np.arange(n)
-        noise = self._draw_noise(rngs, rows)
-        pos = pos0 + self._enu_to_body(noise[:, :3], s)
-        inside = self.body.surface_function(np.concatenate([pos0, pos])) <= 0.0
-        blocked = inside[:n]
-        bad = np.flatnonzero(~blocked & inside[n:])
-        for _ in range(_MAX_NOISE_REDRAWS if self.config.noise.enabled else 0):
-            if bad.size == 0:
-                break  # a dispersed point inside the body is drawn again, from the same stream
-            noise[bad] = self._draw_noise(rngs, bad)
-            pos[bad] = pos0[bad] + self._enu_to_body(noise[bad, :3], s.take(bad))
-            bad = bad[self.body.surface_function(pos[bad]) <= 0.0]
-        blocked[bad] = True
-        vel = vel0 + self._enu_to_body(noise[:, 3:], s)
+        pos, vel, noise, blocked = self._disperse(episodes, pos0, vel0, rngs)
         valid = ~blocked
 
-        status = np.full(n, INVALID, dtype=np.int64)
-        settling = np.full(n, np.nan)
-        n_impacts = np.zeros(n, dtype=np.int64)
-        first_impact = np.full((n, 3), np.nan)
-        first_time = np.full(n, np.nan)
-        final_pos = np.full((n, 3), np.nan)
-        final_time = np.full(n, np.nan)
-        tangential = np.full(n, np.nan)
         result = None
         if valid.any():
             c = self.config
             result = simulate_batch(self.body, pos[valid], vel[valid], restitution=episodes.restitution[valid],
                                     friction=c.friction, scale_height=c.scale_height, max_time=c.max_time,
                                     record_trajectory=record_trajectory)
-            status[valid] = result.status_code
-            settling[valid] = result.settling_time
-            n_impacts[valid] = result.n_impacts
-            first_impact[valid] = result.first_impact
-            first_time[valid] = result.first_impact_time
-            final_pos[valid] = result.final_position
-            final_time[valid] = result.final_time
-            tangential[valid] = result.final_tangential_speed
+        sim = _SimColumns.of(result, valid)
 
-        settled = status == SETTLED
-        rest = np.where(settled[:, None], final_pos, np.nan)
+        settled = sim.status == SETTLED
+        rest = np.where(settled[:, None], sim.final_pos, np.nan)
         miss = np.full(n, np.nan)
         travel = np.full(n, np.nan)
         if settled.any():
             m = int(settled.sum())  # one call for both distances
-            d = surface_distance(self.body, np.concatenate([rest[settled], first_impact[settled]]),
+            d = surface_distance(self.body, np.concatenate([rest[settled], sim.first_impact[settled]]),
                                  np.concatenate([s.point[settled], rest[settled]]))
             miss[settled], travel[settled] = d[:m], d[m:]
-        lat, lon = _lat_lon(np.concatenate([first_impact, rest]))
-        fi_lat, fi_lon, rest_lat, rest_lon = lat[:n], lon[:n], lat[n:], lon[n:]
-        rew, time_cost, miss_cost = reward(status, settling, miss, self.config.reward)
+        lat, lon = _lat_lon(np.concatenate([sim.first_impact, rest]))
+        rew, time_cost, miss_cost = reward(sim.status, sim.settling, miss, self.config.reward)
 
         info = {
-            "status": STATUS_NAMES[status],
-            "status_code": status,
-            "settling_time_s": settling,
+            "status": STATUS_NAMES[sim.status],
+            "status_code": sim.status,
+            "settling_time_s": sim.settling,
             "miss_distance_m": miss,
             "first_impact_to_rest_m": travel,
-            "n_impacts": n_impacts,
-            "first_impact_time_s": first_time,
-            "first_impact_point_m": first_impact,
-            "first_impact_lat_deg": fi_lat,
-            "first_impact_lon_deg": fi_lon,
+            "n_impacts": sim.n_impacts,
+            "first_impact_time_s": sim.first_time,
+            "first_impact_point_m": sim.first_impact,
+            "first_impact_lat_deg": lat[:n],
+            "first_impact_lon_deg": lon[:n],
             "rest_point_m": rest,
-            "rest_lat_deg": rest_lat,
-            "rest_lon_deg": rest_lon,
-            "final_position_m": final_pos,
-            "final_time_s": final_time,
-            "final_tangential_speed_mps": tangential,
+            "rest_lat_deg": lat[n:],
+            "rest_lon_deg": lon[n:],
+            "final_position_m": sim.final_pos,
+            "final_time_s": sim.final_time,
+            "final_tangential_speed_mps": sim.tangential,
             "release_position_m": pos,
             "release_velocity_mps": vel,
             "position_noise_enu_m": noise[:, :3],
@@ -257,11 +259,46 @@ class ReleaseCore:
                 "restitution": episodes.restitution.copy()}
 
 
+@dataclass(frozen=True)
+class _SimColumns:
+    """The simulator's per-release outputs over all N rows (invalid releases: INVALID, NaN, 0 impacts)."""
+
+    status: np.ndarray  # (N,) int64
+    settling: np.ndarray
+    n_impacts: np.ndarray  # (N,) int64
+    first_impact: np.ndarray  # (N, 3)
+    first_time: np.ndarray
+    final_pos: np.ndarray  # (N, 3)
+    final_time: np.ndarray
+    tangential: np.ndarray
+
+    @classmethod
+    def of(cls, result: BatchResult | None, valid: np.ndarray) -> "_SimColumns":
+        """Scatter ``result`` (one row per valid release, or None) into new (N, ...) arrays."""
+        n = valid.shape[0]
+        every = result is not None and len(result) == n
+
+        def col(name: str, fill: float, dtype: type = np.float64, width: tuple[int, ...] = ()) -> np.ndarray:
+            if every:  # a copy, so the info arrays never alias the BatchResult
+                return np.array(getattr(result, name), dtype=dtype)
+            out = np.full((n,) + width, fill, dtype=dtype)
+            if result is not None:
+                out[valid] = getattr(result, name)
+            return out
+
+        return cls(status=col("status_code", INVALID, np.int64), settling=col("settling_time", np.nan),
+                   n_impacts=col("n_impacts", 0, np.int64), first_impact=col("first_impact", np.nan, width=(3,)),
+                   first_time=col("first_impact_time", np.nan), final_pos=col("final_position", np.nan, width=(3,)),
+                   final_time=col("final_time", np.nan), tangential=col("final_tangential_speed", np.nan))
+
+
 def _lat_lon(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Latitude and longitude (deg) of (M, 3) points; NaN for rows that are not finite or are the origin."""
+    ok = np.isfinite(points).all(axis=1) & points.any(axis=1)
+    if ok.all():
+        return lat_lon_of(points)
     lat = np.full(points.shape[0], np.nan)
     lon = np.full(points.shape[0], np.nan)
-    ok = np.all(np.isfinite(points), axis=1) & np.any(points != 0.0, axis=1)
     if ok.any():
-        la, lo = lat_lon_of(points[ok])
-        lat[ok], lon[ok] = la, lo
+        lat[ok], lon[ok] = lat_lon_of(points[ok])
     return lat, lon

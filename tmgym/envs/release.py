@@ -14,6 +14,7 @@ east/north unit vectors e, u:
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -49,13 +50,20 @@ class ActionScaling:
     def half_width(self) -> np.ndarray:
         return 0.5 * (self.high - self.low)
 
+    @functools.cached_property
+    def _free_affine(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(centre, half width, low, high) of the free parameters, computed once."""
+        f = self.free
+        return self.centre[f], self.half_width[f], self.low[f], self.high[f]
+
     def _forward(self, action: np.ndarray) -> np.ndarray:
-        c, h = self.centre[self.free], self.half_width[self.free]
-        return np.clip(c + action * h, self.low[self.free], self.high[self.free])
+        c, h, lo, hi = self._free_affine
+        return np.clip(c + action * h, lo, hi)
 
     def to_release(self, action: np.ndarray) -> np.ndarray:
         """(N, 6) release parameters of (N, k) actions already clipped to [-1, 1]."""
-        params = np.broadcast_to(self.low, (action.shape[0], 6)).copy()
+        params = np.empty((action.shape[0], 6))
+        params[:] = self.low
         params[:, self.free] = self._forward(action)
         return params
 
@@ -117,9 +125,9 @@ def check_actions(action, n_free: int) -> tuple[np.ndarray, np.ndarray, bool]:
     a2 = a.reshape(1, -1) if single else a
     if a2.ndim != 2 or a2.shape[1] != n_free:
         raise ValueError(f"action must have shape ({n_free},) (or (N, {n_free}) for a batch), got {np.shape(action)}")
-    if not np.all(np.isfinite(a2)):
+    if not np.isfinite(a2).all():
         raise ValueError("action must be finite (no NaN or infinity)")
-    clipped = np.any(np.abs(a2) > 1.0, axis=1)
+    clipped = (np.abs(a2) > 1.0).any(axis=1)
     if clipped.any():
         a2 = np.clip(a2, -1.0, 1.0)
     return a2, clipped, single

@@ -21,8 +21,12 @@ def reward(status_code: np.ndarray, settling_time_s: np.ndarray, miss_m: np.ndar
            cfg: RewardConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(reward, time_cost, miss_cost), each (N,); the costs are 0 for unsettled markers."""
     settled = status_code == SETTLED
-    time_cost = np.where(settled, cfg.time_weight * np.where(settled, settling_time_s, 0.0) / cfg.time_scale_s, 0.0)
-    miss_cost = np.where(settled, cfg.miss_weight * np.where(settled, miss_m, 0.0) / cfg.miss_scale_m, 0.0)
-    penalty = np.select([status_code == ESCAPED, status_code == TIMEOUT, status_code == INVALID],
-                        [cfg.escape_penalty, cfg.timeout_penalty, cfg.invalid_penalty], 0.0)
+    time_cost = np.zeros(settled.shape)
+    miss_cost = np.zeros(settled.shape)
+    if settled.any():
+        time_cost[settled] = cfg.time_weight * settling_time_s[settled] / cfg.time_scale_s
+        miss_cost[settled] = cfg.miss_weight * miss_m[settled] / cfg.miss_scale_m
+    penalty_of = np.zeros(len(STATUS_NAMES))  # by status code; 0 for a settled marker
+    penalty_of[[ESCAPED, TIMEOUT, INVALID]] = cfg.escape_penalty, cfg.timeout_penalty, cfg.invalid_penalty
+    penalty = penalty_of[status_code]
     return -(time_cost + miss_cost + penalty), time_cost, miss_cost

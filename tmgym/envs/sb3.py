@@ -18,7 +18,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
-from .tm_release import single_info
+from .tm_release import info_rows
 from .vector import TMReleaseVectorEnv
 
 
@@ -56,8 +56,7 @@ class TMReleaseSB3VecEnv(VecEnv):
         self._reset_seeds()
         self._reset_options()
         self._obs = obs
-        core_info = self.venv.core.reset_info(self.venv.episodes)
-        self.reset_infos = [single_info(core_info, i) for i in range(self.num_envs)]
+        self.reset_infos = info_rows(self.venv.core.reset_info(self.venv.episodes), self.num_envs)
         return obs
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -70,14 +69,11 @@ class TMReleaseSB3VecEnv(VecEnv):
         obs, rewards, terminated, truncated, _ = self.venv.step(self._actions)
         self._actions = None
         _, outcome = self.venv.last_outcome
-        infos = []
-        for i in range(self.num_envs):
-            d = single_info(outcome.info, i)
+        infos = info_rows(outcome.info, self.num_envs)
+        for d, terminal in zip(infos, old_obs.copy()):
             d["TimeLimit.truncated"] = False
-            d["terminal_observation"] = old_obs[i].copy()
-            infos.append(d)
-        core_info = self.venv.core.reset_info(self.venv.episodes)
-        self.reset_infos = [single_info(core_info, i) for i in range(self.num_envs)]
+            d["terminal_observation"] = terminal
+        self.reset_infos = info_rows(self.venv.core.reset_info(self.venv.episodes), self.num_envs)
         self._obs = obs
         return obs.copy(), rewards.astype(np.float32), terminated | truncated, infos
 

@@ -41,6 +41,17 @@ from .core import Episodes, ReleaseCore, StepOutcome
 RENDER_MODES = ["rgb_array", "human"]
 
 
+def _column(arr: np.ndarray) -> list[Any]:
+    """The rows of one batched info array as the types a single env's info holds (see single_info)."""
+    if arr.dtype == np.bool_:
+        return arr.tolist()  # Python bool
+    if arr.dtype == object:
+        return [str(v) for v in arr]
+    if arr.ndim > 1:
+        return list(arr.copy())  # (3,) rows of a fresh array, so no row aliases the batch
+    return list(arr)  # numpy scalars, as arr[i] gives
+
+
 def single_info(info: dict[str, np.ndarray], i: int = 0) -> dict[str, Any]:
     """Row ``i`` of a batched info dict: numpy scalars, (3,) arrays, Python str and bool.
 
@@ -59,6 +70,15 @@ def single_info(info: dict[str, np.ndarray], i: int = 0) -> dict[str, Any]:
         else:
             out[key] = v
     return out
+
+
+def info_rows(info: dict[str, np.ndarray], n: int) -> list[dict[str, Any]]:
+    """The ``n`` rows of a batched info dict, ``[single_info(info, i) for i in range(n)]`` built column by column."""
+    if not info:
+        return [{} for _ in range(n)]
+    keys = list(info)
+    columns = [_column(info[k]) for k in keys]
+    return [dict(zip(keys, row)) for row in zip(*columns)]
 
 
 class TMReleaseEnv(gym.Env):
