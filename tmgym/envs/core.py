@@ -99,8 +99,11 @@ class ReleaseCore:
         """Draw a site and a restitution for each generator (two uniforms each), then apply reset options."""
         n = len(rngs)
         u = np.empty((n, 2))
-        for g, row in zip(rngs, u):  # g.random(out=row) draws what g.random(2) would
-            g.random(out=row)
+        for g, row in zip(rngs, u):
+            if isinstance(g, np.random.Generator):
+                g.random(out=row)  # draws what g.random(2) returns, without a new array
+            else:  # a stand-in with the Generator's methods (agents' oracle replays recorded draws)
+                row[:] = g.random(2)
         idx = self.pool.draw(u[:, 0])
         lo, hi = self.config.restitution
         e = lo + (hi - lo) * u[:, 1]
@@ -138,7 +141,8 @@ class ReleaseCore:
     def _draw_noise(self, rngs: Sequence[np.random.Generator], rows: np.ndarray | None = None) -> np.ndarray:
         """(len(rows), 6) dispersions, one draw of six per generator ``rngs[i]``, i in ``rows`` (None: all).
 
-        ``g.standard_normal(out=row)`` fills the row with what ``g.standard_normal(6)`` returns.
+        ``g.standard_normal(out=row)`` fills the row with what ``g.standard_normal(6)`` returns (the
+        same values in the same order from the same stream), without allocating an array per draw.
         """
         gens = rngs if rows is None else [rngs[i] for i in rows]
         out = np.zeros((len(gens), 6))
@@ -146,7 +150,10 @@ class ReleaseCore:
             return out
         if self.config.noise.distribution == "gaussian":
             for g, row in zip(gens, out):
-                g.standard_normal(out=row)
+                if isinstance(g, np.random.Generator):
+                    g.standard_normal(out=row)
+                else:
+                    row[:] = g.standard_normal(6)
         else:
             for g, row in zip(gens, out):
                 row[:] = g.uniform(-1.0, 1.0, 6)
