@@ -86,3 +86,23 @@ def test_sb3_vec_env_matches_dummy_vec_env_exactly(assert_same):
         b = dummy.step(actions)
         assert_same(a, b)
         assert_same(ours.reset_infos, dummy.reset_infos)
+
+
+def test_episode_draws_are_the_seeded_generators_stream():
+    """Each episode takes random(2) (site, restitution), then standard_normal(6) (the noise) from its generator."""
+    from gymnasium.utils import seeding
+
+    venv = TMReleaseVectorEnv(num_envs=3, **VARIANT)
+    _, reset_info = venv.reset(seed=9)
+    _, _, _, _, info = venv.step(np.zeros((3, 5)))
+    pool = venv.core.pool
+    for i in range(3):
+        g = seeding.np_random(9 + i)[0]
+        u = g.random(2)
+        assert reset_info["restitution"][i] == 0.05 + (0.5 - 0.05) * u[1]
+        assert reset_info["site_index"][i] == pool.active[np.searchsorted(pool.cdf, u[0], side="right")]
+        z = g.standard_normal(6)  # 100 m up, 10 m noise: never inside the body, so never drawn again
+        np.testing.assert_array_equal(info["final_info"]["position_noise_enu_m"][i], z[:3] * 10.0)
+        np.testing.assert_array_equal(info["final_info"]["velocity_noise_enu_mps"][i], z[3:] * 0.01)
+        u_next = g.random(2)  # the autoreset's next episode continues the same stream
+        assert info["restitution"][i] == 0.05 + (0.5 - 0.05) * u_next[1]
