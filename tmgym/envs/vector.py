@@ -28,13 +28,16 @@ from .core import Episodes, ReleaseCore, StepOutcome
 from .tm_release import RENDER_MODES
 
 
-def _with_masks(info: dict[str, Any], n: int, mask: np.ndarray | None = None) -> dict[str, Any]:
-    """Gymnasium's vector info layout: every key paired with a boolean ``_key`` mask."""
-    m = np.ones(n, dtype=np.bool_) if mask is None else mask
+def _with_masks(info: dict[str, Any], n: int) -> dict[str, Any]:
+    """Gymnasium's vector info layout: every key paired with an all-True boolean ``_key`` mask.
+
+    The masks are rows of one block (one allocation), each its own (n,) array as in SyncVectorEnv.
+    """
+    masks = np.ones((len(info), n), dtype=np.bool_)
     out: dict[str, Any] = {}
-    for key, value in info.items():
+    for (key, value), m in zip(info.items(), masks):
         out[key] = value
-        out[f"_{key}"] = m.copy()
+        out[f"_{key}"] = m
     return out
 
 
