@@ -2,10 +2,11 @@
 
 Both run the same environment (``tmgym/TMRelease-v0``, default: the nominal variant with random
 sites, the paper's dispersions and e = 0.1) with the same random actions and SAME_STEP autoreset,
-in the same process, interleaved block by block so that load on a shared machine hits both alike.
-Also timed: the SB3 VecEnv adapter, and the bare ``simulate_batch`` call on the same releases
-(the floor the env overhead sits on). Reports medians over the repeats and the median of the
-per-repeat ratios.
+in the same process, interleaved block by block so that changes of load hit both alike (a steady
+competing job still costs the native batch, which wants every core, more than SyncVectorEnv, which
+runs on one). Also timed: the SB3 VecEnv adapter, and the bare ``simulate_batch`` call on every
+release of the native block (the floor the env overhead sits on). Reports medians over the repeats
+and the median of the per-repeat ratios.
 
     .venv/bin/python scripts/bench_env.py                # N = 64, 7 repeats
     .venv/bin/python scripts/bench_env.py --num-envs 256 --repeats 5 --config embedded_irregular
@@ -49,22 +50,22 @@ def _analytic_actions(obs: np.ndarray, config) -> np.ndarray:
     return action_for_release(v, config=config, clip=True)
 
 
-def _time_policy(env, obs: np.ndarray, config, steps: int, dtype=np.float64) -> tuple[float, np.ndarray]:
+def _time_policy(step, obs: np.ndarray, config, steps: int, dtype=np.float64) -> tuple[float, np.ndarray]:
+    """Seconds for ``steps`` calls of ``step`` (any face; the observation comes first) with eq. (11)'s actions."""
     t0 = time.perf_counter()
     for _ in range(steps):
-        out = env.step(_analytic_actions(obs, config).astype(dtype))
+        out = step(_analytic_actions(obs, config).astype(dtype))
         obs = out[0]
     return time.perf_counter() - t0, obs
 
 
-class _SB3Step:
-    """SB3's step() returns 4 values; give the policy loop the observation first, like the others."""
-
-    def __init__(self, venv):
-        self.venv = venv
-
-    def step(self, actions):
-        return self.venv.step(actions)
+def _recording(venv: TMReleaseVectorEnv, log: list):
+    """``venv.step`` that also keeps each step's info (its releases feed the bare-simulator floor)."""
+    def step(actions):
+        out = venv.step(actions)
+        log.append(venv.last_outcome[1].info)
+        return out
+    return step
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -104,22 +105,21 @@ def main(argv: list[str] | None = None) -> None:
     cfg = native.config
     for r in range(args.repeats):
         seed = args.seed + 1000 * (r + 1)
+        releases: list[dict] = []  # every release of the native block, replayed by the bare simulator
         if args.policy == "random":
             actions = rng.uniform(-1, 1, (args.steps, n, k))
-            t_native = _time_steps(native.step, actions)
-            releases = native.last_outcome[1].info  # the last block's releases, for the bare simulator
+            t_native = _time_steps(_recording(native, releases), actions)
             t_sync = _time_steps(sync.step, actions)
             t_sb3 = _time_steps(sb3.step, actions.astype(np.float32))
         else:  # the same episodes in all three: reset each with the same seed
-            t_native, _ = _time_policy(native, native.reset(seed=seed)[0], cfg, args.steps)
-            releases = native.last_outcome[1].info
-            t_sync, _ = _time_policy(sync, sync.reset(seed=seed)[0], cfg, args.steps)
+            t_native, _ = _time_policy(_recording(native, releases), native.reset(seed=seed)[0], cfg, args.steps)
+            t_sync, _ = _time_policy(sync.step, sync.reset(seed=seed)[0], cfg, args.steps)
             sb3.seed(seed)
-            t_sb3, _ = _time_policy(_SB3Step(sb3), sb3.reset(), cfg, args.steps, np.float32)
+            t_sb3, _ = _time_policy(sb3.step, sb3.reset(), cfg, args.steps, np.float32)
         t0 = time.perf_counter()
-        for _ in range(args.steps):
-            simulate_batch(native.body, releases["release_position_m"], releases["release_velocity_mps"],
-                           restitution=releases["restitution"], friction=cfg.friction,
+        for rel in releases:
+            simulate_batch(native.body, rel["release_position_m"], rel["release_velocity_mps"],
+                           restitution=rel["restitution"], friction=cfg.friction,
                            scale_height=cfg.scale_height, max_time=cfg.max_time)
         t_sim = time.perf_counter() - t0
         total = args.steps * n
