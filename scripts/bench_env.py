@@ -42,6 +42,29 @@ def _time_steps(step, actions: np.ndarray) -> float:
     return time.perf_counter() - t0
 
 
+def _machine_busy_s() -> float | None:
+    """CPU seconds all processes of the machine have been busy so far (Linux /proc/stat), else None."""
+    try:
+        with open("/proc/stat") as fh:
+            ticks = [int(x) for x in fh.readline().split()[1:9]]
+    except (OSError, ValueError):
+        return None
+    return (sum(ticks) - ticks[3] - ticks[4]) / os.sysconf("SC_CLK_TCK")  # less idle and iowait
+
+
+class _OtherLoad:
+    """Mean number of cores that other processes kept busy between start() and stop()."""
+
+    def start(self) -> None:
+        self._busy, self._own, self._wall = _machine_busy_s(), time.process_time(), time.perf_counter()
+
+    def stop(self) -> float:
+        if self._busy is None:
+            return float("nan")
+        busy, own = _machine_busy_s() - self._busy, time.process_time() - self._own
+        return max(0.0, busy - own) / (time.perf_counter() - self._wall)
+
+
 def _analytic_actions(obs: np.ndarray, config) -> np.ndarray:
     """Straight down at eq. (11)'s speed with each site's normal gravity (the paper's optimum)."""
     o = decode(obs)
@@ -79,6 +102,8 @@ def main(argv: list[str] | None = None) -> None:
                    help="random actions in [-1, 1] (early training) or eq. (11)'s optimum per site")
     p.add_argument("--max-time", type=float, default=None,
                    help="the config key max_time (s) for every env (default: the config's, 12000 s nominal)")
+    p.add_argument("--quiet-cores", type=float, default=0.15,
+                   help="a block counts as quiet when other processes kept fewer cores than this busy")
     args = p.parse_args(argv)
     n = args.num_envs
     overrides = {} if args.max_time is None else {"max_time": args.max_time}
@@ -101,9 +126,11 @@ def main(argv: list[str] | None = None) -> None:
     _time_steps(sb3.step, warm.astype(np.float32))
 
     rates: dict[str, list[float]] = {"native": [], "sync": [], "sb3": [], "simulate_batch": []}
-    ratios = []
+    ratios, other = [], []
     cfg = native.config
+    load = _OtherLoad()
     for r in range(args.repeats):
+        load.start()
         seed = args.seed + 1000 * (r + 1)
         releases: list[dict] = []  # every release of the native block, replayed by the bare simulator
         if args.policy == "random":
@@ -116,6 +143,7 @@ def main(argv: list[str] | None = None) -> None:
             t_sync, _ = _time_policy(sync.step, sync.reset(seed=seed)[0], cfg, args.steps)
             sb3.seed(seed)
             t_sb3, _ = _time_policy(sb3.step, sb3.reset(), cfg, args.steps, np.float32)
+        other.append(load.stop())  # over the native, SyncVectorEnv and SB3 runs of this block
         t0 = time.perf_counter()
         for rel in releases:
             simulate_batch(native.body, rel["release_position_m"], rel["release_velocity_mps"],
@@ -142,6 +170,17 @@ def main(argv: list[str] | None = None) -> None:
     print(f"native / SyncVectorEnv: median of per-repeat ratios {statistics.median(ratios):.1f}x "
           f"(range {min(ratios):.1f}-{max(ratios):.1f}x)")
     print(f"env overhead over the bare simulator: {100 * (med['simulate_batch'] / med['native'] - 1):.0f} %")
+    print(f"other processes kept {statistics.median(other):.2f} cores busy (median of the blocks; "
+          f"range {min(other):.2f}-{max(other):.2f}; os load average now {os.getloadavg()[0]:.2f})")
+    quiet = [i for i, c in enumerate(other) if c < args.quiet_cores]
+    if quiet:
+        q = {key: statistics.median([rates[key][i] for i in quiet]) for key in ("native", "sync")}
+        qr = [ratios[i] for i in quiet]
+        print(f"quiet blocks (other processes < {args.quiet_cores:g} cores): {len(quiet)} of {args.repeats}; "
+              f"native {q['native']:.0f} steps/s, SyncVectorEnv {q['sync']:.0f} steps/s, ratio "
+              f"{statistics.median(qr):.1f}x (range {min(qr):.1f}-{max(qr):.1f}x)")
+    else:
+        print(f"quiet blocks (other processes < {args.quiet_cores:g} cores): none of {args.repeats}")
 
 
 if __name__ == "__main__":
