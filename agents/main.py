@@ -4,7 +4,8 @@
                            [--run-dir runs/ppo_short] [--out reports/benchmark.md] [--retrain]
 
 Trains with ``configs/train/<train-config>.yaml`` into ``--run-dir`` — reusing a finished run of the
-same config, resuming an interrupted one from its newest checkpoint — and then evaluates PPO, eq.
+same config in the same environment (``env.yaml`` in the run holds its resolved config), resuming an
+interrupted one from its newest checkpoint — and then evaluates PPO, eq.
 (11), the nominal release and the oracle on held-out sites (``configs/benchmark/<name>.yaml``)
 and writes ``reports/benchmark.md`` with its PNGs in ``reports/benchmark/``.
 """
@@ -17,14 +18,31 @@ import sys
 import time
 from pathlib import Path
 
+import yaml
+
 from .policies.ppo import MODEL_FILE, RUN_CONFIG_FILE
 from .reports.benchmark import load_benchmark_config, run_benchmark
-from .train import SUMMARY_FILE, latest_checkpoint, train
+from .train import ENV_CONFIG_FILE, SUMMARY_FILE, latest_checkpoint, resolved_env_config, train
 from .train_config import load_train_config
 
 
 def _same_config(a, b) -> bool:
     return a.model_dump() == b.model_dump()
+
+
+def _check_environment(run_dir: Path, tcfg) -> None:
+    """Refuse to reuse a model trained in an environment whose resolved config has changed since (for example a
+    new default), which the train config alone, naming the variant, does not show."""
+    path = run_dir / ENV_CONFIG_FILE
+    if not path.exists():
+        print(f"note: {run_dir} predates {ENV_CONFIG_FILE}; its environment cannot be checked against today's")
+        return
+    saved = yaml.safe_load(path.read_text())
+    now = resolved_env_config(tcfg)
+    changed = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
+    if changed:
+        raise ValueError(f"{run_dir} was trained in another environment (changed: {', '.join(changed)}); "
+                         "pass --retrain or another --run-dir")
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -53,6 +71,7 @@ def main(argv: list[str] | None = None) -> int:
         if saved.exists() and not _same_config(load_train_config(saved), tcfg):
             raise ValueError(f"{run_dir} holds a run of another config; pass --retrain or another --run-dir")
         if finished:
+            _check_environment(run_dir, tcfg)
             print(f"reusing the trained model in {run_dir} (pass --retrain to train again)")
         else:
             resume = saved.exists() and latest_checkpoint(run_dir) is not None

@@ -28,6 +28,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import yaml
 from stable_baselines3.common.logger import KVWriter
 
 from .policies.ppo import MODEL_FILE, RUN_CONFIG_FILE, VECNORMALIZE_FILE
@@ -35,6 +36,17 @@ from .train_config import TrainConfig, load_train_config, save_train_config
 
 METRICS_FILE = "metrics.csv"
 SUMMARY_FILE = "training.json"
+ENV_CONFIG_FILE = "env.yaml"  # the training environment's resolved config: a changed env default shows up here
+
+
+def resolved_env_config(cfg: TrainConfig) -> dict:
+    """The training environment's config with every default filled in (plain data, as saved)."""
+    return cfg.env.load().model_dump(mode="json")
+
+
+def save_env_config(cfg: TrainConfig, run_dir: Path) -> None:
+    """Write :func:`resolved_env_config` into the run folder."""
+    (run_dir / ENV_CONFIG_FILE).write_text(yaml.safe_dump(resolved_env_config(cfg), sort_keys=False))
 CHECKPOINT_DIR = "checkpoints"
 CHECKPOINT_PREFIX = "ckpt"
 _CKPT = re.compile(rf"^{CHECKPOINT_PREFIX}_(\d+)_steps\.zip$")
@@ -206,6 +218,7 @@ def train(config: "TrainConfig | str | Path | dict | None", run_dir: str | Path,
                              "or choose another --run-dir")
     run_dir.mkdir(parents=True, exist_ok=True)
     save_train_config(cfg, saved)
+    save_env_config(cfg, run_dir)
     torch.set_num_threads(cfg.torch_threads)
     set_random_seed(cfg.seed)
 

@@ -109,3 +109,23 @@ def test_cli_reports_bad_configs(tmp_path, capsys):
     assert train_main(["--config", str(bad), "--run-dir", str(tmp_path / "r")]) == 2
     assert "batch_size" in capsys.readouterr().err
     assert train_main(["--resume", "--run-dir", str(tmp_path / "none")]) == 2
+
+
+def test_a_run_remembers_its_environment_and_reuse_refuses_a_changed_one(tiny_run, tmp_path, tiny_config):
+    import shutil
+
+    import yaml
+
+    from agents.main import _check_environment
+    from agents.train import ENV_CONFIG_FILE
+
+    run_dir, _ = tiny_run
+    saved = yaml.safe_load((run_dir / ENV_CONFIG_FILE).read_text())
+    assert saved["max_time"] == tiny_config().env.load().max_time  # every default, resolved
+    _check_environment(run_dir, tiny_config())  # unchanged: reuse is fine
+    copy = tmp_path / "copy"
+    shutil.copytree(run_dir, copy)
+    saved["max_time"] = 86400.0  # as if trained before the default changed
+    (copy / ENV_CONFIG_FILE).write_text(yaml.safe_dump(saved))
+    with pytest.raises(ValueError, match="max_time"):
+        _check_environment(copy, tiny_config())
