@@ -140,7 +140,9 @@ def test_gridded_body_in_the_engine_model(body, gridded):
 
 
 @pytest.mark.parametrize("kw, match", [({"spacing": -1.0}, "spacing"), ({"near_radius": 1.0}, "near_radius"),
-                                       ({"near_radius": -1.0}, "near_radius"), ({"distance_cap": 0.0}, "distance_cap"),
+                                       ({"near_radius": -1.0}, "near_radius"),
+                                       ({"near_radius": 0.0, "distance_cap": 0.0}, "distance_cap"),
+                                       ({"distance_cap": 20.0}, "distance_cap"),
                                        ({"far_margin": 0.5}, "far_margin"), ({"far_growth": 2.0}, "far_growth"),
                                        ({"max_height": 0.0}, "max_height"), ({"verify_points": -5}, "verify_points"),
                                        ({"spacing": 1e4}, "spacing")])

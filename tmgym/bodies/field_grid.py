@@ -74,8 +74,9 @@ class FieldGridSpec:
     cells and continued smoothly below the surface — several times faster per call and with fewer
     integration steps, but off by up to ~6e-3 within a metre of sharp mesh edges (docs/benchmarks.md).
     distance_cap: with near_radius = 0, the surface function is the exact signed distance up to this
-    far from the surface and clamped beyond (default 3 h_0; with exact near terms the cap is
-    near_radius - h_0 sqrt(3)/2). Both caps never exceed the clearance of level 1.
+    far from the surface and clamped beyond (default 3 h_0); with exact near terms it is set to
+    near_radius - h_0 sqrt(3)/2 and may not be given. The grid never uses more than the clearance
+    of level 1.
     inner_depth: how far below the
     surface level 0 reaches (default h_0 / 4). far_margin, far_growth: clearance of the coarser
     levels from the surface, far_margin h_k (h_k / h_0)^far_growth. max_height: how far above the
@@ -101,7 +102,14 @@ class FieldGridSpec:
         if not (math.isfinite(rn) and (rn == 0.0 or rn >= _SQRT3_2 * h0)):
             raise ValueError(f"near_radius must be 0 (smooth field) or at least the cell half-diagonal "
                              f"{_SQRT3_2 * h0:.4g} m, got {self.near_radius!r}")
-        cap = 3.0 * h0 if self.distance_cap is None else _positive(self.distance_cap, "distance_cap")
+        if rn > 0.0 and self.distance_cap is not None and self.distance_cap != rn - _SQRT3_2 * h0:  # resolved twice
+            raise ValueError("distance_cap applies to the smooth field (near_radius=0) only; with exact near terms "
+                             f"the surface function is exact up to near_radius - {_SQRT3_2 * h0:.4g} m (the cell "
+                             f"half-diagonal), got distance_cap={self.distance_cap!r}")
+        if rn > 0.0:
+            cap = rn - _SQRT3_2 * h0
+        else:
+            cap = 3.0 * h0 if self.distance_cap is None else _positive(self.distance_cap, "distance_cap")
         din = 0.25 * h0 if self.inner_depth is None else _positive(self.inner_depth, "inner_depth")
         top = 1.2 * body.mean_radius if self.max_height is None else _positive(self.max_height, "max_height")
         if not (math.isfinite(self.far_margin) and self.far_margin >= 1.0):
@@ -331,16 +339,15 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
     level0 = np.arange(n_cells) < len(lattices[0][5])
     t_near = time.perf_counter()
     n_inside = 0
+    cap = min([spec.distance_cap] + [lv.lo for lv in levels[1:]])
     if spec.near_radius > 0.0:
         # exact near terms: faces within near_radius of a level-0 cell centre, and all their edges
-        cap = min([spec.near_radius - _SQRT3_2 * levels[0].h] + [lv.lo for lv in levels[1:]])
         want = np.flatnonzero(level0)
         radius = np.full(len(want), spec.near_radius)
     else:
         # smooth: below the surface, the continuation of the exterior field (see the module docstring); the
         # lists only serve the surface function: the faces that can be nearest to a point of the cell
         n_inside = _continue_inside(p, nodes, node_data)
-        cap = min([spec.distance_cap] + [lv.lo for lv in levels[1:]])
         want = np.flatnonzero(np.abs(sd_cent) - hd_cell <= cap)
         radius = np.minimum(np.abs(sd_cent[want]) + 2.0 * hd_cell[want], cap + hd_cell[want])
     face_ptr_w, faces_near = _faces_near(p, np.ascontiguousarray(cent[want]), radius)
