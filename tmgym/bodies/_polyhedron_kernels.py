@@ -151,7 +151,7 @@ def direct_field(p, x: float, y: float, z: float):
 
 @njit(cache=True)
 def _direct_sum(vertices, faces, face_normals, face_offsets, edges, edge_lengths, edge_dyads, g_rho, x, y, z):
-    """:func:`direct_field` on plain arrays (a call that carries the whole PolyhedronArrays costs ~0.4 us)."""
+    """:func:`direct_field` on plain arrays, so the inlined grid path around this rare fallback stays small."""
     rv = _offsets(vertices, x, y, z)
     u = 0.0
     gx = 0.0
@@ -979,8 +979,8 @@ def _closest_in_cell(p, cell, x, y, z):
 
 @njit(cache=True)
 def _closest_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals, cap, x, y, z):
-    """The search of :func:`_closest_in_cell` over list entries start..stop-1 (plain arrays: a call with the
-    whole PolyhedronArrays costs more than the search).
+    """The search of :func:`_closest_in_cell` over list entries start..stop-1, on plain arrays (measured a
+    little faster in the engine than the same search taking the whole PolyhedronArrays).
 
     The lists are sorted by distance from the cell centre, so the search stops at the first face whose
     lower bound (``reach``) exceeds the best so far (or the cap); a face's bounding sphere skips it when it
