@@ -554,13 +554,20 @@ def _nearest_bvh(bvh_lo, bvh_hi, bvh_child, bvh_range, bvh_faces, faces, vt, nor
 
 @njit(cache=True, inline="always")
 def _pseudo_normal(p, f, feat):
+    return _feature_normal(p.face_normals, p.faces, p.vertex_pseudo, p.edge_pseudo, p.face_edges, f, feat)
+
+
+@njit(cache=True, inline="always")
+def _feature_normal(normals, faces, vertex_pseudo, edge_pseudo, face_edges, f, feat):
+    """Angle-weighted pseudo-normal of feature ``feat`` of face f (0 face, 1-3 vertex, 4-6 edge): the sign of
+    (x - closest point) . normal tells inside from outside (Baerentzen & Aanaes 2005)."""
     if feat == 0:
-        return p.face_normals[f, 0], p.face_normals[f, 1], p.face_normals[f, 2]
+        return normals[f, 0], normals[f, 1], normals[f, 2]
     if feat <= 3:
-        v = p.faces[f, feat - 1]
-        return p.vertex_pseudo[v, 0], p.vertex_pseudo[v, 1], p.vertex_pseudo[v, 2]
-    e = p.face_edges[f, feat - 4]
-    return p.edge_pseudo[e, 0], p.edge_pseudo[e, 1], p.edge_pseudo[e, 2]
+        v = faces[f, feat - 1]
+        return vertex_pseudo[v, 0], vertex_pseudo[v, 1], vertex_pseudo[v, 2]
+    e = face_edges[f, feat - 4]
+    return edge_pseudo[e, 0], edge_pseudo[e, 1], edge_pseudo[e, 2]
 
 
 @njit(cache=True, inline="always")
@@ -1046,9 +1053,9 @@ def polyhedron_surface_function(p, x: float, y: float, z: float) -> float:
     which keeps it exact near the surface and O(1) away from it. (Not inlined: numba's IR inliner
     mis-scopes its branch variables inside the engine's loops, numba issue #7802.)
     """
-    exact = p.grid_on == 0
+    use_bvh = p.grid_on == 0
     out = 0.0
-    if not exact:
+    if not use_bvh:
         cap = p.sd_cap
         cell, _, _, _, _ = grid_cell(p, x, y, z)
         if cell >= 0:
@@ -1060,12 +1067,12 @@ def polyhedron_surface_function(p, x: float, y: float, z: float) -> float:
                 out = _signed_listed(start, stop, p.cell_faces, p.cell_face_reach, p.face_spheres, p.faces,
                                      p.vertices, p.face_normals, p.vertex_pseudo, p.edge_pseudo, p.face_edges,
                                      cap, sgn, x, y, z)
-                exact = math.isnan(out)  # none within the cap in a cell that may straddle the surface
+                use_bvh = math.isnan(out)  # none within the cap in a cell that may straddle the surface
         elif x * x + y * y + z * z > (p.grid_bound + cap) ** 2:
             out = cap
         else:
-            exact = True
-    if exact:
+            use_bvh = True
+    if use_bvh:
         out = signed_distance(p, x, y, z)
         if p.grid_on != 0:
             out = min(out, p.sd_cap) if out >= 0.0 else max(out, -p.sd_cap)
@@ -1083,14 +1090,7 @@ def _signed_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals, 
         return cap * sgn if sgn != 0 else math.nan
     if d2 == 0.0:
         return 0.0
-    if feat == 0:
-        nx, ny, nz = normals[f, 0], normals[f, 1], normals[f, 2]
-    elif feat <= 3:
-        v = faces[f, feat - 1]
-        nx, ny, nz = vertex_pseudo[v, 0], vertex_pseudo[v, 1], vertex_pseudo[v, 2]
-    else:
-        e = face_edges[f, feat - 4]
-        nx, ny, nz = edge_pseudo[e, 0], edge_pseudo[e, 1], edge_pseudo[e, 2]
+    nx, ny, nz = _feature_normal(normals, faces, vertex_pseudo, edge_pseudo, face_edges, f, feat)
     d = math.sqrt(d2)
     return d if (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0 else -d
 

@@ -350,9 +350,9 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
         n_inside = _continue_inside(p, nodes, node_data)
         want = np.flatnonzero(np.abs(sd_cent) - hd_cell <= cap)
         radius = np.minimum(np.abs(sd_cent[want]) + 2.0 * hd_cell[want], cap + hd_cell[want])
-    face_ptr_w, faces_near = _faces_near(p, np.ascontiguousarray(cent[want]), radius)
+    face_ptr_w, faces_near, face_dist = _faces_near(p, np.ascontiguousarray(cent[want]), radius)
     reach = np.empty(len(faces_near))
-    _sort_lists(p, np.ascontiguousarray(cent[want]), hd_cell[want], face_ptr_w, faces_near, reach)
+    _sort_lists(hd_cell[want], face_ptr_w, faces_near, face_dist, reach)
     counts = np.zeros(n_cells, dtype=np.int64)
     counts[want] = np.diff(face_ptr_w)
     face_ptr = np.zeros(n_cells + 1, dtype=np.int64)
@@ -450,9 +450,11 @@ def measure_error(body: "Polyhedron", grid: FieldGrid, n: int, points: np.ndarra
         points = sample_flight_points(body, n, spec.max_height, spec.inner_depth)
     p_grid = grid.attach(body.arrays)
     u_g, g_g, covered = _grid_many(p_grid, points)
-    u_d, g_d, inside = exterior_field(body, points)
     if spec.near_radius > 0.0:  # exact near terms: the grid follows the true field inside too
         u_d, g_d = body.direct_field(points)
+        inside = body.surface_function(points) < 0.0
+    else:
+        u_d, g_d, inside = exterior_field(body, points)
     cov = covered.astype(bool)
     if not cov.any():
         return {"g_rel_max": float("nan"), "u_rel_max": float("nan"), "covered_fraction": 0.0, "points": float(n)}
@@ -517,25 +519,28 @@ def _full_fill(p, nodes, out, lo, hi):
         _pk.full_field8(p, nodes[i, 0], nodes[i, 1], nodes[i, 2], out[i])
 
 
-def _faces_near(p, centres: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _faces_near(p, centres: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSR lists of the faces within ``radius`` of each centre: (ptr, faces, their distances)."""
     n = len(centres)
     counts = np.zeros(n, dtype=np.int64)
     cap = 64
     buf = np.empty((n, cap), dtype=np.int64)
+    dist = np.empty((n, cap))
     while True:
-        run_chunked(lambda lo, hi: _near_fill(p, centres, radius, buf, counts, lo, hi), n, chunk=2048)
+        run_chunked(lambda lo, hi: _near_fill(p, centres, radius, buf, dist, counts, lo, hi), n, chunk=2048)
         if counts.max(initial=0) <= cap:
             break
         cap = int(counts.max())
         buf = np.empty((n, cap), dtype=np.int64)
+        dist = np.empty((n, cap))
     ptr = np.zeros(n + 1, dtype=np.int64)
     ptr[1:] = np.cumsum(counts)
     mask = np.arange(cap)[None, :] < counts[:, None]
-    return ptr, buf[mask]
+    return ptr, buf[mask], dist[mask]
 
 
 @njit(cache=True, nogil=True)
-def _near_fill(p, centres, radius, buf, counts, lo, hi):
+def _near_fill(p, centres, radius, buf, dist, counts, lo, hi):
     stack = np.empty(128, dtype=np.int64)
     cap = buf.shape[1]
     for i in range(lo, hi):
@@ -565,21 +570,20 @@ def _near_fill(p, centres, radius, buf, counts, lo, hi):
                 if d2 <= r2:
                     if n < cap:
                         buf[i, n] = f
+                        dist[i, n] = math.sqrt(d2)
                     n += 1
         counts[i] = n
 
 
 @njit(cache=True)
-def _sort_lists(p, centres, half_diagonal, ptr, faces, reach):
-    """Order each cell's faces by their distance from the cell centre, and store in ``reach`` a lower bound of
-    the distance from any point of the cell to each face (so a search can stop at the first that cannot win)."""
-    for i in range(centres.shape[0]):
+def _sort_lists(half_diagonal, ptr, faces, dist, reach):
+    """Order each cell's faces by their distance ``dist`` from the cell centre, and store in ``reach`` a lower
+    bound of the distance from any point of the cell to each face (so a search can stop at the first that cannot
+    win)."""
+    for i in range(half_diagonal.shape[0]):
         a = ptr[i]
         b = ptr[i + 1]
-        d = np.empty(b - a)
-        for m in range(a, b):
-            cx, cy, cz, _ = _pk._face_closest(p, faces[m], centres[i, 0], centres[i, 1], centres[i, 2])
-            d[m - a] = math.sqrt((cx - centres[i, 0]) ** 2 + (cy - centres[i, 1]) ** 2 + (cz - centres[i, 2]) ** 2)
+        d = dist[a:b]
         order = np.argsort(d)
         seg = faces[a:b].copy()
         for m in range(b - a):
