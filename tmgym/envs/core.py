@@ -100,10 +100,7 @@ class ReleaseCore:
         n = len(rngs)
         u = np.empty((n, 2))
         for g, row in zip(rngs, u):
-            if isinstance(g, np.random.Generator):
-                g.random(out=row)  # draws what g.random(2) returns, without a new array
-            else:  # a stand-in with the Generator's methods (agents' oracle replays recorded draws)
-                row[:] = g.random(2)
+            _draw_into(row, g, "random")
         idx = self.pool.draw(u[:, 0])
         lo, hi = self.config.restitution
         e = lo + (hi - lo) * u[:, 1]
@@ -141,8 +138,7 @@ class ReleaseCore:
     def _draw_noise(self, rngs: Sequence[np.random.Generator], rows: np.ndarray | None = None) -> np.ndarray:
         """(len(rows), 6) dispersions, one draw of six per generator ``rngs[i]``, i in ``rows`` (None: all).
 
-        ``g.standard_normal(out=row)`` fills the row with what ``g.standard_normal(6)`` returns (the
-        same values in the same order from the same stream), without allocating an array per draw.
+        See :func:`_draw_into` for how each row is filled.
         """
         gens = rngs if rows is None else [rngs[i] for i in rows]
         out = np.zeros((len(gens), 6))
@@ -150,10 +146,7 @@ class ReleaseCore:
             return out
         if self.config.noise.distribution == "gaussian":
             for g, row in zip(gens, out):
-                if isinstance(g, np.random.Generator):
-                    g.standard_normal(out=row)
-                else:
-                    row[:] = g.standard_normal(6)
+                _draw_into(row, g, "standard_normal")
         else:
             for g, row in zip(gens, out):
                 row[:] = g.uniform(-1.0, 1.0, 6)
@@ -297,6 +290,16 @@ class _SimColumns:
                    n_impacts=col("n_impacts", 0, np.int64), first_impact=col("first_impact", np.nan, width=(3,)),
                    first_time=col("first_impact_time", np.nan), final_pos=col("final_position", np.nan, width=(3,)),
                    final_time=col("final_time", np.nan), tangential=col("final_tangential_speed", np.nan))
+
+
+def _draw_into(row: np.ndarray, g, method: str) -> None:
+    """Fill ``row`` with ``g.<method>(row.size)``: for a numpy Generator through ``out=`` (the same values from the
+    same stream, without a new array); a stand-in with the Generator's methods (the agents' oracle replays
+    recorded draws) is called as it records them."""
+    if isinstance(g, np.random.Generator):
+        getattr(g, method)(out=row)
+    else:
+        row[:] = getattr(g, method)(row.size)
 
 
 def _lat_lon(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
