@@ -103,10 +103,12 @@ def bench_trajectories(bodies: dict, n_sites: int, repeats: int, e: float = 0.1,
 def bench_calls(bodies: dict, n: int = 20000) -> dict:
     from numba import njit
 
+    from tmgym._borrow import borrowed
     from tmgym.bodies import kernel as K
 
     @njit
-    def g_loop(m, pts):
+    def g_loop(model, pts):
+        m = borrowed(model)  # as the engine does: no reference counting in the loop
         s = 0.0
         for i in range(pts.shape[0]):
             gx, gy, gz = K.gravity(m, pts[i, 0], pts[i, 1], pts[i, 2])
@@ -114,7 +116,8 @@ def bench_calls(bodies: dict, n: int = 20000) -> dict:
         return s
 
     @njit
-    def f_loop(m, pts):
+    def f_loop(model, pts):
+        m = borrowed(model)
         s = 0.0
         for i in range(pts.shape[0]):
             s += K.surface_function(m, pts[i, 0], pts[i, 1], pts[i, 2])

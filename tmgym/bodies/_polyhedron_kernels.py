@@ -804,12 +804,13 @@ def hermite_eval(p, cell: int, h: float, u: float, v: float, w: float):
     gx = 0.0
     gy = 0.0
     gz = 0.0
+    nd = p.node_data  # indexed in place: a row view per corner costs more than the arithmetic
+    corners = p.cell_corners
     for corner in range(8):
         a = corner & 1
         b = (corner >> 1) & 1
         c = (corner >> 2) & 1
-        row = p.cell_corners[cell, corner]
-        d = p.node_data[row]
+        row = corners[cell, corner]
         # 1D factors: value basis (Fa0), slope basis (Fa1), and derivatives
         fu0 = bu[a]
         fu1 = bu[2 + a] * h
@@ -824,14 +825,14 @@ def hermite_eval(p, cell: int, h: float, u: float, v: float, w: float):
         dw0 = bw[4 + c]
         dw1 = bw[6 + c] * h
         # data: U, Ux, Uy, Uz, Uxy, Uxz, Uyz, Uxyz  <-> (p, q, r) = 000, 100, 010, 001, 110, 101, 011, 111
-        c000 = d[0]
-        c100 = d[1]
-        c010 = d[2]
-        c001 = d[3]
-        c110 = d[4]
-        c101 = d[5]
-        c011 = d[6]
-        c111 = d[7]
+        c000 = nd[row, 0]
+        c100 = nd[row, 1]
+        c010 = nd[row, 2]
+        c001 = nd[row, 3]
+        c110 = nd[row, 4]
+        c101 = nd[row, 5]
+        c011 = nd[row, 6]
+        c111 = nd[row, 7]
         # Contract over w first: A_pq = sum_r c_pqr Fw_r
         a00 = c000 * fw0 + c001 * fw1
         a10 = c100 * fw0 + c101 * fw1

@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit
 from numba.extending import overload
 
+from .._borrow import borrowed
 from .._parallel import run_chunked
 from ._ellipsoid_kernels import (
     ellipsoid_acceleration,
@@ -165,7 +166,8 @@ def _surface_normal(model, x, y, z):
 
 
 @njit(cache=True, nogil=True)
-def _fill(model, what: int, points: np.ndarray, out: np.ndarray, lo: int, hi: int) -> None:
+def _fill(body_model, what: int, points: np.ndarray, out: np.ndarray, lo: int, hi: int) -> None:
+    model = borrowed(body_model)
     for i in range(lo, hi):
         x = points[i, 0]
         y = points[i, 1]

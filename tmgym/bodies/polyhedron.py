@@ -140,6 +140,9 @@ class Polyhedron(Body):
         self._faces = np.ascontiguousarray(f, dtype=np.int64)
         self._vertices.setflags(write=False)
         self._faces.setflags(write=False)
+        # the mesh is read-only, so these never change (and simulate() asks for them on every call)
+        self._volume = _signed_volume(self._vertices, self._faces)
+        self._bounding_radius = float(np.linalg.norm(self._vertices, axis=1).max())
         self.name = name
         self.field = field
         self._grid_options = dict(grid or {})
@@ -226,11 +229,11 @@ class Polyhedron(Body):
     # --- Body -----------------------------------------------------------------------------------
     @property
     def volume(self) -> float:
-        return _signed_volume(self._vertices, self._faces)
+        return self._volume
 
     @property
     def bounding_radius(self) -> float:
-        return float(np.linalg.norm(self._vertices, axis=1).max())
+        return self._bounding_radius
 
     @property
     def center_of_mass(self) -> np.ndarray:

@@ -31,6 +31,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from .._borrow import borrowed
 from ..bodies.kernel import gravity, surface_distance, surface_function, surface_normal
 from .integrator import derivative, dopri5_step, hermite_position
 
@@ -437,14 +438,16 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
 def run_range(model, positions, velocities, restitution, friction, p: SimParams, out: Outputs,
               lo: int, hi: int) -> None:
     """Simulate trajectories lo..hi-1 of a batch (inputs already validated)."""
+    m = borrowed(model)  # no reference counting of the body's arrays in the hot loop (tmgym._borrow)
     for i in range(lo, hi):
-        _run_one(model, i, positions[i], velocities[i], restitution[i], friction[i], p, out)
+        _run_one(m, i, positions[i], velocities[i], restitution[i], friction[i], p, out)
 
 
 @njit(cache=True, nogil=True)
 def first_inside(model, positions) -> int:
     """Index of the first position on or inside the surface, or -1."""
+    m = borrowed(model)
     for i in range(positions.shape[0]):
-        if surface_function(model, positions[i, 0], positions[i, 1], positions[i, 2]) <= 0.0:
+        if surface_function(m, positions[i, 0], positions[i, 1], positions[i, 2]) <= 0.0:
             return i
     return -1
