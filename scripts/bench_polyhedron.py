@@ -29,6 +29,12 @@ SHAPE = Path(__file__).resolve().parents[1].parent / "shared" / "shapes" / "cast
 SMOOTH = {"near_radius": 0.0}  # the smooth precomputed field
 
 
+def fine_field(mean_radius: float) -> dict:
+    """Exact near terms on a lattice twice as fine as the default, with a near radius that keeps ~1e-4."""
+    h0 = mean_radius / 64.0
+    return {"spacing": h0, "near_radius": 3.2 * h0}
+
+
 def _median_time(fn, repeats: int) -> tuple[float, list[float]]:
     times = []
     for _ in range(repeats):
@@ -148,6 +154,8 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--direct-repeats", type=int, default=3, help="repeats of the (slow) direct-gravity comparison")
     ap.add_argument("--skip", nargs="*", default=[], choices=["direct", "trajectories", "calls"])
+    ap.add_argument("--fine", action="store_true",
+                    help="also time the fine exact field (spacing R/64; ~190 MiB, built once in ~5 min)")
     args = ap.parse_args(argv)
     if args.quick:
         args.points, args.sites, args.repeats, args.direct_repeats = 10_000, 6, 3, 2
@@ -161,22 +169,24 @@ def main(argv=None) -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"tmgym threads {default_threads()}; load average {os.getloadavg()[0]:.1f}")
     castalia = Polyhedron.from_file(SHAPE, unit="km", density=3000.0, rotation_period=19 * 3600.0, mean_radius=265.0)
-    for label, kw in (("default FieldGridSpec: exact near terms", {}), ("smooth: FieldGridSpec(near_radius=0)", SMOOTH)):
+    fields = {"Castalia, grid": ("default FieldGridSpec: exact near terms", {}),
+              "Castalia, smooth grid": ("smooth: FieldGridSpec(near_radius=0)", SMOOTH)}
+    if args.fine:
+        fields["Castalia, fine grid"] = ("fine: spacing R/64, near_radius 3.2 h0", fine_field(castalia.mean_radius))
+    for label, kw in fields.values():
         t = time.perf_counter()
         grid = load_or_build(castalia, FieldGridSpec(**kw))
         t_grid = time.perf_counter() - t
         print(f"\n### Precomputed field (Castalia, {label})\n\n{grid.summary()}\n"
               f"load_or_build here: {t_grid:.1f} s; errors vs the direct sum: {grid.errors}", flush=True)
-    gridded = castalia.with_field("grid")
-    smooth = castalia.with_field("grid", **SMOOTH)
+    fielded = {name: castalia.with_field("grid", **kw) for name, (_, kw) in fields.items()}
 
     if "direct" not in args.skip:
         _print_direct(bench_direct(castalia, args.points, args.direct_repeats))
     if "trajectories" not in args.skip:
-        _print_trajectories(castalia, gridded, smooth, args)
+        _print_trajectories(castalia, fielded, args)
     if "calls" not in args.skip:
-        calls = bench_calls({"nominal ellipsoid": Ellipsoid.nominal(), "Castalia, grid": gridded,
-                             "Castalia, smooth grid": smooth, "Castalia, direct": castalia})
+        calls = bench_calls({"nominal ellipsoid": Ellipsoid.nominal(), **fielded, "Castalia, direct": castalia})
         print("\n### Per call, points 0-50 m above the surface (compiled loop, one thread)\n")
         print("| body | gravity us | surface function us |\n|---|---:|---:|")
         for name, r in calls.items():
@@ -192,10 +202,10 @@ def _print_direct(d: dict) -> None:
           f"all tmgym {['%.3f' % x for x in d['all_ours']]}, all pg {['%.3f' % x for x in d['all_pg']]}", flush=True)
 
 
-def _print_trajectories(castalia, gridded, smooth, args) -> None:
+def _print_trajectories(castalia, fielded: dict, args) -> None:
     from tmgym.bodies import Ellipsoid
 
-    bodies = {"nominal ellipsoid": Ellipsoid.nominal(), "Castalia, grid": gridded, "Castalia, smooth grid": smooth}
+    bodies = {"nominal ellipsoid": Ellipsoid.nominal(), **fielded}
     tr = bench_trajectories(bodies, args.sites, args.repeats)
     tr_direct = bench_trajectories({"Castalia, direct": castalia}, max(2, args.sites // 6), 1)
     tr.update(tr_direct)
