@@ -52,6 +52,34 @@ def test_grid_agrees_with_the_direct_sum_within_its_measured_error(body, grid):
     pts = sample_flight_points(body, 3000, 200.0, 5.0, seed=99)
     fresh = measure_error(body, grid, 0, points=pts)
     assert fresh["g_rel_max"] < 2.0 * err["g_rel_max"]
+    # and so do a step's stages evaluated on the cell the step started in, up to PIECE_MARGIN outside it
+    assert fresh["g_rel_max_outside_neighbour"] < 2.0 * err["g_rel_max"]
+
+
+def test_a_piece_of_the_field_is_its_cell_within_a_margin(body, gridded):
+    """grid_field_on(piece of x) is exactly grid_field at x; on a neighbouring cell within PIECE_MARGIN it is that
+    cell's formula (a different value, as accurate: checked against the direct sum); beyond the margin it is
+    the point's own cell again."""
+    p = gridded.kernel_model().poly
+    h = float(p.grid_h[0])
+    rng = np.random.default_rng(17)
+    pts = sample_flight_points(body, 400, 30.0, 1.0, seed=23)
+    bound = 2.0 * gridded.field_grid.errors["g_rel_max"]
+    _, g_direct = body.direct_field(pts)
+    shifted = 0
+    for x, gd in zip(pts, g_direct):
+        own = pk.grid_field(p, *x)
+        assert pk.grid_field_on(p, pk.grid_piece(p, *x), *x) == own
+        q = x + rng.uniform(-1.0, 1.0, 3) * pk.PIECE_MARGIN * h
+        piece_q = pk.grid_piece(p, *q)
+        on_q = pk.grid_field_on(p, piece_q, *x)
+        if piece_q != pk.grid_piece(p, *x) and body.surface_function(x) > 0.0:
+            shifted += 1
+            assert on_q != own
+            assert np.linalg.norm(np.array(on_q[2:]) - gd) < bound * np.linalg.norm(gd)
+        far = pk.grid_piece(p, *(x + [3.0 * h, 0.0, 0.0]))
+        assert pk.grid_field_on(p, far, *x) == own
+    assert shifted > 20
 
 
 def test_grid_levels_cover_the_band_without_gaps(body):

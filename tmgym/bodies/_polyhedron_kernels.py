@@ -784,6 +784,69 @@ def grid_cell(p, x: float, y: float, z: float):
     return -1, -1, 0.0, 0.0, 0.0
 
 
+#: how far (fraction of a cell) a step's stages may leave the cell they started in and still use its formula
+PIECE_MARGIN = 0.1
+
+
+@njit(cache=True, inline="always")
+def grid_piece(p, x: float, y: float, z: float) -> int:
+    """The lattice index (over all levels) of the finest active cell holding the point, -1 if none.
+
+    The precomputed field is smooth inside a cell and jumps (slightly) at its faces; the integrator
+    evaluates every stage of a step on the piece its start point is in (:func:`grid_field_on`), so no
+    step straddles a jump.
+    """
+    for lev in range(p.grid_h.shape[0]):
+        h = p.grid_h[lev]
+        fx = (x - p.grid_origin[lev, 0]) / h
+        fy = (y - p.grid_origin[lev, 1]) / h
+        fz = (z - p.grid_origin[lev, 2]) / h
+        nx = p.grid_dims[lev, 0]
+        ny = p.grid_dims[lev, 1]
+        nz = p.grid_dims[lev, 2]
+        if not (fx >= 0.0 and fy >= 0.0 and fz >= 0.0 and fx <= nx and fy <= ny and fz <= nz):
+            continue
+        ix = min(int(fx), nx - 1)
+        iy = min(int(fy), ny - 1)
+        iz = min(int(fz), nz - 1)
+        index = p.grid_cell_offset[lev] + (iz * ny + iy) * nx + ix
+        if p.grid_cell_slot[index] >= 0:
+            return index
+    return -1
+
+
+@njit(cache=True, inline="always")
+def grid_field_on(p, piece: int, x: float, y: float, z: float):
+    """grid_field on the cell ``piece`` (from grid_piece) if the point lies within PIECE_MARGIN of it, else
+    on the point's own cell. The cell's formula (interpolant plus its exact near terms) is smooth, and a
+    margin of a tenth of a cell keeps it within the grid's accuracy (measure_error checks it)."""
+    if piece >= 0:
+        lev = 0
+        while lev + 1 < p.grid_h.shape[0] and p.grid_cell_offset[lev + 1] <= piece:
+            lev += 1
+        flat = piece - p.grid_cell_offset[lev]
+        nx = p.grid_dims[lev, 0]
+        ny = p.grid_dims[lev, 1]
+        h = p.grid_h[lev]
+        u = (x - p.grid_origin[lev, 0]) / h - flat % nx
+        v = (y - p.grid_origin[lev, 1]) / h - (flat // nx) % ny
+        w = (z - p.grid_origin[lev, 2]) / h - flat // (nx * ny)
+        lo = -PIECE_MARGIN
+        hi = 1.0 + PIECE_MARGIN
+        if lo <= u <= hi and lo <= v <= hi and lo <= w <= hi:
+            cell = p.grid_cell_slot[piece]
+            val, gx, gy, gz = hermite_eval(p, cell, h, u, v, w)
+            if p.cell_edge_ptr[cell + 1] > p.cell_edge_ptr[cell]:
+                nu, nx_, ny_, nz_ = near_terms(p, cell, x, y, z)
+                val += nu
+                gx += nx_
+                gy += ny_
+                gz += nz_
+            k = p.g_rho
+            return True, k * val, k * gx, k * gy, k * gz
+    return grid_field(p, x, y, z)
+
+
 @njit(cache=True, inline="always")
 def _hermite(t):
     t2 = t * t
@@ -961,6 +1024,27 @@ def polyhedron_acceleration(p, x: float, y: float, z: float):
     """Gravitational acceleration grad U (m/s^2): precomputed field where it covers, else the direct sum."""
     if p.grid_on != 0:
         ok, _, gx, gy, gz = grid_field(p, x, y, z)
+        if ok:
+            return gx, gy, gz
+    _, gx, gy, gz = direct_field(p, x, y, z)
+    return gx, gy, gz
+
+
+@njit(cache=True)
+def polyhedron_piece(p, x: float, y: float, z: float) -> int:
+    """The piece of the field that holds the point (a grid cell; 0 for the direct sum, which is one piece).
+
+    Not inlined: numba's IR inliner mis-scopes its branch variables in the engine (numba issue #7802)."""
+    if p.grid_on != 0:
+        return grid_piece(p, x, y, z)
+    return 0
+
+
+@njit(cache=True, inline="always")
+def polyhedron_acceleration_on(p, piece: int, x: float, y: float, z: float):
+    """polyhedron_acceleration evaluated on a given piece (see grid_field_on)."""
+    if p.grid_on != 0:
+        ok, _, gx, gy, gz = grid_field_on(p, piece, x, y, z)
         if ok:
             return gx, gy, gz
     _, gx, gy, gz = direct_field(p, x, y, z)

@@ -459,12 +459,18 @@ def measure_error(body: "Polyhedron", grid: FieldGrid, n: int, points: np.ndarra
     if not cov.any():
         return {"g_rel_max": float("nan"), "u_rel_max": float("nan"), "covered_fraction": 0.0, "points": float(n)}
     g_err = np.linalg.norm(g_g - g_d, axis=1) / np.linalg.norm(g_d, axis=1)
+    # the integrator evaluates a step's stages on the cell of its start, up to PIECE_MARGIN outside it
+    rng = np.random.default_rng(4321)
+    offsets = rng.uniform(-1.0, 1.0, points.shape) * (_pk.PIECE_MARGIN * spec.spacing)
+    g_n = _grid_on_neighbour(p_grid, np.ascontiguousarray(points), np.ascontiguousarray(points + offsets))
+    n_err = np.linalg.norm(g_n - g_d, axis=1) / np.linalg.norm(g_d, axis=1)
     u_err = np.abs(u_g - u_d) / np.abs(u_d)
     out_ = cov & ~inside
     in_ = cov & inside
     return {"g_rel_max": float(g_err[cov].max()), "g_rel_median": float(np.median(g_err[cov])),
             "g_rel_max_outside": float(g_err[out_].max(initial=0.0)),
             "g_rel_max_inside": float(g_err[in_].max(initial=0.0)),
+            "g_rel_max_outside_neighbour": float(n_err[out_].max(initial=0.0)),
             "u_rel_max": float(u_err[cov].max()), "covered_fraction": float(cov.mean()), "points": float(len(points))}
 
 
@@ -484,6 +490,23 @@ def _grid_fill(p, pts, out, lo, hi):
         out[i, 2] = gx
         out[i, 3] = gy
         out[i, 4] = gz
+
+
+def _grid_on_neighbour(p, points: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """g (per the grid) at ``points``, each evaluated on the piece holding the matching ``starts`` point."""
+    out = np.empty((len(points), 3))
+    run_chunked(lambda lo, hi: _grid_on_fill(p, points, starts, out, lo, hi), len(points), chunk=512)
+    return out
+
+
+@njit(cache=True, nogil=True)
+def _grid_on_fill(p, pts, starts, out, lo, hi):
+    for i in range(lo, hi):
+        piece = _pk.grid_piece(p, starts[i, 0], starts[i, 1], starts[i, 2])
+        _, _, gx, gy, gz = _pk.grid_field_on(p, piece, pts[i, 0], pts[i, 1], pts[i, 2])
+        out[i, 0] = gx
+        out[i, 1] = gy
+        out[i, 2] = gz
 
 
 def _cell_centres(origin: np.ndarray, h: float, dims: np.ndarray) -> np.ndarray:

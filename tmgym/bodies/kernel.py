@@ -31,7 +31,9 @@ from ._ellipsoid_kernels import (
 from ._polyhedron_kernels import (
     PolyhedronArrays,
     polyhedron_acceleration,
+    polyhedron_acceleration_on,
     polyhedron_normal,
+    polyhedron_piece,
     polyhedron_potential,
     polyhedron_surface_function,
 )
@@ -91,6 +93,21 @@ def gravity(model, x: float, y: float, z: float):
     raise NotImplementedError("call from numba-compiled code, or use Body.acceleration")
 
 
+def field_piece(model, x: float, y: float, z: float) -> int:
+    """Which smooth piece of the body's gravity field holds a point (compiled code only).
+
+    A precomputed field is smooth within each grid cell and jumps by its interpolation error at the
+    faces. An adaptive integrator evaluates all stages of a step with :func:`gravity_on` on the piece
+    of the step's start, so it never differentiates across a jump. Analytic fields are one piece (0).
+    """
+    raise NotImplementedError("call from numba-compiled code")
+
+
+def gravity_on(model, piece: int, x: float, y: float, z: float):
+    """:func:`gravity` evaluated on the given piece (from :func:`field_piece`) near it (compiled code only)."""
+    raise NotImplementedError("call from numba-compiled code")
+
+
 def potential(model, x: float, y: float, z: float) -> float:
     """Gravitational potential U (m^2/s^2, positive) at a point (compiled code only)."""
     raise NotImplementedError("call from numba-compiled code, or use Body.potential")
@@ -118,6 +135,25 @@ def _gravity(model, x, y, z):
                                                              model.semi_axes[2], model.gm, x, y, z)
     if _is_polyhedron(model):
         return lambda model, x, y, z: polyhedron_acceleration(model.poly, x, y, z)
+    return None
+
+
+@overload(field_piece, jit_options={"cache": True}, inline="always")
+def _field_piece(model, x, y, z):
+    if _is_ellipsoid(model):
+        return lambda model, x, y, z: 0
+    if _is_polyhedron(model):
+        return lambda model, x, y, z: polyhedron_piece(model.poly, x, y, z)
+    return None
+
+
+@overload(gravity_on, jit_options={"cache": True}, inline="always")
+def _gravity_on(model, piece, x, y, z):
+    if _is_ellipsoid(model):
+        return lambda model, piece, x, y, z: ellipsoid_acceleration(model.semi_axes[0], model.semi_axes[1],
+                                                                    model.semi_axes[2], model.gm, x, y, z)
+    if _is_polyhedron(model):
+        return lambda model, piece, x, y, z: polyhedron_acceleration_on(model.poly, piece, x, y, z)
     return None
 
 

@@ -32,8 +32,8 @@ import numpy as np
 from numba import njit
 
 from .._borrow import borrowed
-from ..bodies.kernel import gravity, surface_distance, surface_function, surface_normal
-from .integrator import derivative, dopri5_step, hermite_position
+from ..bodies.kernel import field_piece, gravity, surface_distance, surface_function, surface_normal
+from .integrator import derivative_on, dopri5_step, hermite_position
 
 SETTLED = 0
 ESCAPED = 1
@@ -95,7 +95,7 @@ def _record_point(out, i: int, t: float, x: float, y: float, z: float, vx: float
 
 
 @njit(cache=True, nogil=True)
-def _locate_impact(model, y0, f0, y1, f1, h, s_lo, s_hi, p, k, tmp, ycross, fcross):
+def _locate_impact(model, piece, y0, f0, y1, f1, h, s_lo, s_hi, p, k, tmp, ycross, fcross):
     """Step fraction and exact state (ycross, fcross) of the first crossing in (s_lo, s_hi].
 
     The Illinois variant of regula falsi on the dense output (superlinear; a bisection step whenever
@@ -136,7 +136,7 @@ def _locate_impact(model, y0, f0, y1, f1, h, s_lo, s_hi, p, k, tmp, ycross, fcro
         s_new = 0.5 * (s_lo + s_hi)
     hc = s_new * h
     for _ in range(8):
-        dopri5_step(model, y0, f0, hc, k, tmp, ycross, fcross, p.rtol, p.atol)
+        dopri5_step(model, piece, y0, f0, hc, k, tmp, ycross, fcross, p.rtol, p.atol)
         d = surface_distance(model, ycross[0], ycross[1], ycross[2])
         if abs(d) < p.impact_tolerance:
             break
@@ -246,7 +246,10 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
     for j in range(3):
         y0[j] = pos0[j]
         y0[3 + j] = vel0[j]
-    derivative(model, y0, f0)
+    # Each step takes gravity from the piece of the field holding its start (kernel.field_piece), so a
+    # precomputed field's small jumps between grid cells never fall inside a step.
+    piece = field_piece(model, y0[0], y0[1], y0[2])
+    derivative_on(model, piece, y0, f0)
     w = model.omega
     t = 0.0
     h = min(10.0, p.max_step)
@@ -272,7 +275,7 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
             status = TIMEOUT
             break
         h = min(h, p.max_step, p.max_time - t)
-        err = dopri5_step(model, y0, f0, h, k, tmp, y1, f1, p.rtol, p.atol)
+        err = dopri5_step(model, piece, y0, f0, h, k, tmp, y1, f1, p.rtol, p.atol)
         steps += 1
         if not (err <= 1.0):
             fac = 0.2 if not math.isfinite(err) else max(0.2, 0.9 * err ** -0.2)
@@ -301,7 +304,7 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
                     break
                 s_lo = s
         if s_hi > 0.0:
-            hc = _locate_impact(model, y0, f0, y1, f1, h, s_lo, s_hi, p, k, tmp, yc, fc)
+            hc = _locate_impact(model, piece, y0, f0, y1, f1, h, s_lo, s_hi, p, k, tmp, yc, fc)
             t_hit = t + hc
             if record:
                 for m in range(1, _DENSE_SAMPLES):
@@ -388,7 +391,8 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
             y0[0] += push * nx
             y0[1] += push * ny
             y0[2] += push * nz
-            derivative(model, y0, f0)
+            piece = field_piece(model, y0[0], y0[1], y0[2])
+            derivative_on(model, piece, y0, f0)
             g0 = surface_function(model, y0[0], y0[1], y0[2])
             # Resolve the next hop: at most a fifth of its ballistic duration per step.
             if gn > 0.0 and vn_out > 0.0:
@@ -407,6 +411,10 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
             y0[j] = y1[j]
             f0[j] = f1[j]
         g0 = g1
+        nxt = field_piece(model, y0[0], y0[1], y0[2])
+        if nxt != piece:  # the next step runs on the new piece, f0 included
+            piece = nxt
+            derivative_on(model, piece, y0, f0)
         r2 = y0[0] ** 2 + y0[1] ** 2 + y0[2] ** 2
         if r2 > p.escape_radius * p.escape_radius:
             # two-body energy of the inertial velocity v + omega x r

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..bodies.kernel import gravity
+from ..bodies.kernel import field_piece, gravity_on
 
 # Dormand & Prince (1980) RK5(4)7M tableau.
 C2, C3, C4, C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
@@ -34,8 +34,14 @@ E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253
 @njit(cache=True, nogil=True)
 def derivative(model, y: np.ndarray, out: np.ndarray) -> None:
     """out = dy/dt in the rotating frame (gravity + centrifugal + Coriolis)."""
+    derivative_on(model, field_piece(model, y[0], y[1], y[2]), y, out)
+
+
+@njit(cache=True, nogil=True)
+def derivative_on(model, piece: int, y: np.ndarray, out: np.ndarray) -> None:
+    """out = dy/dt with gravity from one piece of the body's field (see :func:`tmgym.bodies.kernel.field_piece`)."""
     w = model.omega
-    gx, gy, gz = gravity(model, y[0], y[1], y[2])
+    gx, gy, gz = gravity_on(model, piece, y[0], y[1], y[2])
     out[0] = y[3]
     out[1] = y[4]
     out[2] = y[5]
@@ -45,30 +51,31 @@ def derivative(model, y: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True, nogil=True)
-def dopri5_step(model, y0: np.ndarray, f0: np.ndarray, h: float, k: np.ndarray, tmp: np.ndarray,
+def dopri5_step(model, piece: int, y0: np.ndarray, f0: np.ndarray, h: float, k: np.ndarray, tmp: np.ndarray,
                 y1: np.ndarray, f1: np.ndarray, rtol: float, atol: float) -> float:
     """One step of size h from (y0, f0): writes y1 and f1 = f(y1), returns the scaled error norm.
 
-    k is a (5, 6) work array for stages 2-6; tmp is a (6,) work array.
+    Every stage takes gravity from ``piece``, the piece of the field holding y0, which f0 must come from
+    too (:func:`derivative_on`). k is a (5, 6) work array for stages 2-6; tmp is a (6,) work array.
     """
     for i in range(6):
         tmp[i] = y0[i] + h * A21 * f0[i]
-    derivative(model, tmp, k[0])
+    derivative_on(model, piece, tmp, k[0])
     for i in range(6):
         tmp[i] = y0[i] + h * (A31 * f0[i] + A32 * k[0, i])
-    derivative(model, tmp, k[1])
+    derivative_on(model, piece, tmp, k[1])
     for i in range(6):
         tmp[i] = y0[i] + h * (A41 * f0[i] + A42 * k[0, i] + A43 * k[1, i])
-    derivative(model, tmp, k[2])
+    derivative_on(model, piece, tmp, k[2])
     for i in range(6):
         tmp[i] = y0[i] + h * (A51 * f0[i] + A52 * k[0, i] + A53 * k[1, i] + A54 * k[2, i])
-    derivative(model, tmp, k[3])
+    derivative_on(model, piece, tmp, k[3])
     for i in range(6):
         tmp[i] = y0[i] + h * (A61 * f0[i] + A62 * k[0, i] + A63 * k[1, i] + A64 * k[2, i] + A65 * k[3, i])
-    derivative(model, tmp, k[4])
+    derivative_on(model, piece, tmp, k[4])
     for i in range(6):
         y1[i] = y0[i] + h * (B1 * f0[i] + B3 * k[1, i] + B4 * k[2, i] + B5 * k[3, i] + B6 * k[4, i])
-    derivative(model, y1, f1)
+    derivative_on(model, piece, y1, f1)
     acc = 0.0
     for i in range(6):
         err = h * (E1 * f0[i] + E3 * k[1, i] + E4 * k[2, i] + E5 * k[3, i] + E6 * k[4, i] + E7 * f1[i])
