@@ -28,22 +28,11 @@ def test_nested_namedtuple_keeps_every_value():
 
 
 @njit(cache=False)
-def _gravity_borrowed(model, pts):
-    b = borrowed(model)
+def _gravity(model, pts, borrow):
+    m = borrowed(model) if borrow else model
     out = np.empty((pts.shape[0], 3))
     for i in range(pts.shape[0]):
-        gx, gy, gz = K.gravity(b, pts[i, 0], pts[i, 1], pts[i, 2])
-        out[i, 0] = gx
-        out[i, 1] = gy
-        out[i, 2] = gz
-    return out
-
-
-@njit(cache=False)
-def _gravity_owned(model, pts):
-    out = np.empty((pts.shape[0], 3))
-    for i in range(pts.shape[0]):
-        gx, gy, gz = K.gravity(model, pts[i, 0], pts[i, 1], pts[i, 2])
+        gx, gy, gz = K.gravity(m, pts[i, 0], pts[i, 1], pts[i, 2])
         out[i, 0] = gx
         out[i, 1] = gy
         out[i, 2] = gz
@@ -54,7 +43,7 @@ def test_body_kernels_agree_bit_for_bit():
     rng = np.random.default_rng(3)
     for body in (Ellipsoid.nominal(), embedded_irregular()):
         pts = rng.normal(size=(50, 3)) * 2.0 * body.bounding_radius
-        owned = _gravity_owned(body.kernel_model(), pts)
+        owned = _gravity(body.kernel_model(), pts, False)
         assert np.all(np.isfinite(owned))
-        assert np.array_equal(_gravity_borrowed(body.kernel_model(), pts), owned)
+        assert np.array_equal(_gravity(body.kernel_model(), pts, True), owned)
         assert np.array_equal(body.acceleration(pts), owned)  # the library's fill loop borrows too

@@ -763,39 +763,9 @@ def self_intersections(p, max_report: int) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def grid_cell(p, x: float, y: float, z: float):
-    """(active cell index, level, u, v, w local coordinates in [0, 1]); cell -1 if none covers the point."""
-    for lev in range(p.grid_h.shape[0]):
-        h = p.grid_h[lev]
-        fx = (x - p.grid_origin[lev, 0]) / h
-        fy = (y - p.grid_origin[lev, 1]) / h
-        fz = (z - p.grid_origin[lev, 2]) / h
-        nx = p.grid_dims[lev, 0]
-        ny = p.grid_dims[lev, 1]
-        nz = p.grid_dims[lev, 2]
-        if not (fx >= 0.0 and fy >= 0.0 and fz >= 0.0 and fx <= nx and fy <= ny and fz <= nz):
-            continue
-        ix = min(int(fx), nx - 1)
-        iy = min(int(fy), ny - 1)
-        iz = min(int(fz), nz - 1)
-        slot = p.grid_cell_slot[p.grid_cell_offset[lev] + (iz * ny + iy) * nx + ix]
-        if slot >= 0:
-            return slot, lev, fx - ix, fy - iy, fz - iz
-    return -1, -1, 0.0, 0.0, 0.0
-
-
-#: how far (fraction of a cell) a step's stages may leave the cell they started in and still use its formula
-PIECE_MARGIN = 0.1
-
-
-@njit(cache=True, inline="always")
-def grid_piece(p, x: float, y: float, z: float) -> int:
-    """The lattice index (over all levels) of the finest active cell holding the point, -1 if none.
-
-    The precomputed field is smooth inside a cell and jumps (slightly) at its faces; the integrator
-    evaluates every stage of a step on the piece its start point is in (:func:`grid_field_on`), so no
-    step straddles a jump.
-    """
+def _grid_locate(p, x: float, y: float, z: float):
+    """(lattice index over all levels, level, u, v, w in [0, 1]) of the finest active cell holding the point;
+    index -1 if none covers it."""
     for lev in range(p.grid_h.shape[0]):
         h = p.grid_h[lev]
         fx = (x - p.grid_origin[lev, 0]) / h
@@ -811,8 +781,33 @@ def grid_piece(p, x: float, y: float, z: float) -> int:
         iz = min(int(fz), nz - 1)
         index = p.grid_cell_offset[lev] + (iz * ny + iy) * nx + ix
         if p.grid_cell_slot[index] >= 0:
-            return index
-    return -1
+            return index, lev, fx - ix, fy - iy, fz - iz
+    return -1, -1, 0.0, 0.0, 0.0
+
+
+@njit(cache=True, inline="always")
+def grid_cell(p, x: float, y: float, z: float):
+    """(active cell index, level, u, v, w local coordinates in [0, 1]); cell -1 if none covers the point."""
+    index, lev, u, v, w = _grid_locate(p, x, y, z)
+    if index < 0:
+        return -1, -1, 0.0, 0.0, 0.0
+    return p.grid_cell_slot[index], lev, u, v, w
+
+
+#: how far (fraction of a cell) a step's stages may leave the cell they started in and still use its formula
+PIECE_MARGIN = 0.1
+
+
+@njit(cache=True, inline="always")
+def grid_piece(p, x: float, y: float, z: float) -> int:
+    """The lattice index (over all levels) of the finest active cell holding the point, -1 if none.
+
+    The precomputed field is smooth inside a cell and jumps (slightly) at its faces; the integrator
+    evaluates every stage of a step on the piece its start point is in (:func:`grid_field_on`), so no
+    step straddles a jump.
+    """
+    index, _, _, _, _ = _grid_locate(p, x, y, z)
+    return index
 
 
 @njit(cache=True, inline="always")
