@@ -23,6 +23,10 @@ disk, keyed by the mesh's hash and the grid options (not the density: values are
   ``sd_cap`` = near_radius - h_0 sqrt(3)/2 of the surface and clamped to +-sd_cap beyond. Each
   list is sorted by distance from the cell centre with a lower bound per entry, so a search
   stops after the first few faces.
+* Within a cell the field is smooth; at a cell face it jumps by the difference of two interpolation
+  errors. The integrator therefore evaluates every stage of a step on the cell the step started in
+  (``grid_piece`` / ``grid_field_on``, up to ``PIECE_MARGIN`` of a cell outside it), and
+  :func:`measure_error` checks that error too.
 * ``near_radius = 0`` gives the *smooth* field: no exact terms, and every cell interpolates the
   same node data, so the field is continuous from cell to cell (an adaptive integrator takes about
   half the steps). Below the surface the nodes hold the exterior field continued through the
