@@ -228,3 +228,22 @@ def test_recorded_trajectory_follows_the_flight(nominal):
     assert np.all(nominal.surface_function(states[:, :3]) > -1e-6)  # never inside the body
     for imp in r.impacts:  # every impact point is on the recorded path
         assert np.min(np.linalg.norm(states[:, :3] - imp.point, axis=1)) < 1e-6
+
+
+@pytest.mark.parametrize("which", ["ellipsoid", "polyhedron"])
+def test_surface_function_never_grows_faster_than_distance(which):
+    """The engine rules out a crossing inside a step when g0 + g1 >= the step's travel; that needs the surface
+    function to be 1-Lipschitz. Checked on random pairs of nearby points (an elongated ellipsoid, where the
+    altitude-like function is furthest from a distance, and the embedded polyhedron)."""
+    from tmgym.bodies import embedded_irregular
+
+    body = Ellipsoid((600.0, 250.0, 120.0)) if which == "ellipsoid" else embedded_irregular(subdivisions=2)
+    rng = np.random.default_rng(9)
+    d = rng.normal(size=(4000, 3))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    p = d * body.bounding_radius * rng.uniform(0.3, 1.5, (4000, 1))
+    q = p + rng.normal(scale=5.0, size=p.shape)
+    gap = np.abs(body.surface_function(p) - body.surface_function(q))
+    step = np.linalg.norm(p - q, axis=1)
+    assert np.all(gap <= step * (1.0 + 1e-12))
+    assert np.max(gap / step) > 0.5  # and the bound is not vacuous

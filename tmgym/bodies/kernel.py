@@ -114,7 +114,11 @@ def potential(model, x: float, y: float, z: float) -> float:
 
 
 def surface_function(model, x: float, y: float, z: float) -> float:
-    """Continuous signed function (m), > 0 outside, < 0 inside, 0 on the surface (compiled code only)."""
+    """Continuous signed function (m), > 0 outside, < 0 inside, 0 on the surface (compiled code only).
+
+    It is 1-Lipschitz (|f(p) - f(q)| <= |p - q|), so |f| never exceeds the distance to the surface: the engine
+    relies on that to rule out a crossing within a step.
+    """
     raise NotImplementedError("call from numba-compiled code, or use Body.surface_function")
 
 

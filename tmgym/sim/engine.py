@@ -291,7 +291,7 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
         s_lo = 0.0
         s_hi = -1.0
         travel = h * (math.sqrt(y0[3] ** 2 + y0[4] ** 2 + y0[5] ** 2) + math.sqrt(y1[3] ** 2 + y1[4] ** 2 + y1[5] ** 2))
-        if g1 <= 0.0 or min(g0, g1) < travel:
+        if g1 <= 0.0 or g0 + g1 < travel:  # the surface function is 1-Lipschitz: a dip needs a path of g0 + g1
             for m in range(1, _DENSE_SAMPLES + 1):
                 s = m / _DENSE_SAMPLES
                 if m == _DENSE_SAMPLES:
