@@ -829,16 +829,8 @@ def grid_field_on(p, piece: int, x: float, y: float, z: float):
         lo = -PIECE_MARGIN
         hi = 1.0 + PIECE_MARGIN
         if lo <= u <= hi and lo <= v <= hi and lo <= w <= hi:
-            cell = p.grid_cell_slot[piece]
-            val, gx, gy, gz = hermite_eval(p, cell, h, u, v, w)
-            if p.cell_edge_ptr[cell + 1] > p.cell_edge_ptr[cell]:
-                nu, nx_, ny_, nz_ = near_terms(p, cell, x, y, z)
-                val += nu
-                gx += nx_
-                gy += ny_
-                gz += nz_
-            k = p.g_rho
-            return True, k * val, k * gx, k * gy, k * gz
+            val, gx, gy, gz = _cell_field(p, p.grid_cell_slot[piece], h, u, v, w, x, y, z)
+            return True, val, gx, gy, gz
     return grid_field(p, x, y, z)
 
 
@@ -998,7 +990,14 @@ def grid_field(p, x: float, y: float, z: float):
     cell, lev, u, v, w = grid_cell(p, x, y, z)
     if cell < 0:
         return False, 0.0, 0.0, 0.0, 0.0
-    val, gx, gy, gz = hermite_eval(p, cell, p.grid_h[lev], u, v, w)
+    val, gx, gy, gz = _cell_field(p, cell, p.grid_h[lev], u, v, w, x, y, z)
+    return True, val, gx, gy, gz
+
+
+@njit(cache=True, inline="always")
+def _cell_field(p, cell: int, h: float, u: float, v: float, w: float, x: float, y: float, z: float):
+    """(U, gx, gy, gz) in SI units from one cell's formula: its interpolant plus its exact near terms."""
+    val, gx, gy, gz = hermite_eval(p, cell, h, u, v, w)
     if p.cell_edge_ptr[cell + 1] > p.cell_edge_ptr[cell]:
         nu, nx, ny, nz = near_terms(p, cell, x, y, z)
         val += nu
@@ -1006,7 +1005,7 @@ def grid_field(p, x: float, y: float, z: float):
         gy += ny
         gz += nz
     k = p.g_rho
-    return True, k * val, k * gx, k * gy, k * gz
+    return k * val, k * gx, k * gy, k * gz
 
 
 # ---------------------------------------------------------------------------------------------
