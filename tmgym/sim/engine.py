@@ -6,7 +6,8 @@ chunks over threads and wraps the arrays into result objects. Kernels assume val
 
 Phases of one trajectory
 ------------------------
-1. Flight: adaptive Dormand-Prince 5(4) in the rotating frame.
+1. Flight: adaptive Dormand-Prince 5(4) in the rotating frame, each step on one smooth piece of the
+   body's field (:func:`tmgym.bodies.kernel.field_piece`: a precomputed field's grid cell).
 2. Impact: the first zero of the body's surface function along the step's dense output is
    bracketed and bisected on the interpolant, then polished by Newton iterations on *exact*
    re-integrations from the step start, so the impact state carries the full integrator accuracy
