@@ -813,7 +813,7 @@ def grid_piece(p, x: float, y: float, z: float) -> int:
 @njit(cache=True, inline="always")
 def grid_field_on(p, piece: int, x: float, y: float, z: float):
     """grid_field on the cell ``piece`` (from grid_piece) if the point lies within PIECE_MARGIN of it, else
-    on the point's own cell. The cell's formula (interpolant plus its exact near terms) is smooth, and a
+    (or with piece -1) on the point's own cell. The cell's formula (interpolant plus its exact near terms) is smooth, and a
     margin of a tenth of a cell keeps it within the grid's accuracy (measure_error checks it)."""
     if piece >= 0:
         lev = 0
@@ -1016,12 +1016,7 @@ def _cell_field(p, cell: int, h: float, u: float, v: float, w: float, x: float, 
 @njit(cache=True, inline="always")
 def polyhedron_acceleration(p, x: float, y: float, z: float):
     """Gravitational acceleration grad U (m/s^2): precomputed field where it covers, else the direct sum."""
-    if p.grid_on != 0:
-        ok, _, gx, gy, gz = grid_field(p, x, y, z)
-        if ok:
-            return gx, gy, gz
-    _, gx, gy, gz = direct_field(p, x, y, z)
-    return gx, gy, gz
+    return polyhedron_acceleration_on(p, -1, x, y, z)  # piece -1: the point's own cell
 
 
 @njit(cache=True)
@@ -1036,7 +1031,7 @@ def polyhedron_piece(p, x: float, y: float, z: float) -> int:
 
 @njit(cache=True, inline="always")
 def polyhedron_acceleration_on(p, piece: int, x: float, y: float, z: float):
-    """polyhedron_acceleration evaluated on a given piece (see grid_field_on)."""
+    """polyhedron_acceleration evaluated on a given piece (see grid_field_on; -1: the point's own)."""
     if p.grid_on != 0:
         ok, _, gx, gy, gz = grid_field_on(p, piece, x, y, z)
         if ok:

@@ -465,10 +465,10 @@ def measure_error(body: "Polyhedron", grid: FieldGrid, n: int, points: np.ndarra
     if not cov.any():
         return {"g_rel_max": float("nan"), "u_rel_max": float("nan"), "covered_fraction": 0.0, "points": float(n)}
     g_err = np.linalg.norm(g_g - g_d, axis=1) / np.linalg.norm(g_d, axis=1)
-    # the integrator evaluates a step's stages on the cell of its start, up to PIECE_MARGIN outside it
+    # the integrator evaluates a step's stages on the cell of its start, up to PIECE_MARGIN of that cell outside it
     rng = np.random.default_rng(4321)
-    offsets = rng.uniform(-1.0, 1.0, points.shape) * (_pk.PIECE_MARGIN * spec.spacing)
-    g_n = _grid_on_neighbour(p_grid, np.ascontiguousarray(points), np.ascontiguousarray(points + offsets))
+    shifts = rng.uniform(-1.0, 1.0, points.shape)
+    g_n = _grid_on_neighbour(p_grid, np.ascontiguousarray(points), shifts)
     n_err = np.linalg.norm(g_n - g_d, axis=1) / np.linalg.norm(g_d, axis=1)
     u_err = np.abs(u_g - u_d) / np.abs(u_d)
     out_ = cov & ~inside
@@ -498,17 +498,21 @@ def _grid_fill(p, pts, out, lo, hi):
         out[i, 4] = gz
 
 
-def _grid_on_neighbour(p, points: np.ndarray, starts: np.ndarray) -> np.ndarray:
-    """g (per the grid) at ``points``, each evaluated on the piece holding the matching ``starts`` point."""
+def _grid_on_neighbour(p, points: np.ndarray, shifts: np.ndarray) -> np.ndarray:
+    """g (per the grid) at ``points``, each evaluated on the piece holding the point moved by ``shifts`` (in
+    [-1, 1] per axis) times PIECE_MARGIN times the spacing of the point's own level."""
     out = np.empty((len(points), 3))
-    run_chunked(lambda lo, hi: _grid_on_fill(p, points, starts, out, lo, hi), len(points), chunk=512)
+    run_chunked(lambda lo, hi: _grid_on_fill(p, points, shifts, out, lo, hi), len(points), chunk=512)
     return out
 
 
 @njit(cache=True, nogil=True)
-def _grid_on_fill(p, pts, starts, out, lo, hi):
+def _grid_on_fill(p, pts, shifts, out, lo, hi):
     for i in range(lo, hi):
-        piece = _pk.grid_piece(p, starts[i, 0], starts[i, 1], starts[i, 2])
+        _, lev, _, _, _ = _pk.grid_cell(p, pts[i, 0], pts[i, 1], pts[i, 2])
+        d = _pk.PIECE_MARGIN * p.grid_h[max(lev, 0)]
+        piece = _pk.grid_piece(p, pts[i, 0] + d * shifts[i, 0], pts[i, 1] + d * shifts[i, 1],
+                               pts[i, 2] + d * shifts[i, 2])
         _, _, gx, gy, gz = _pk.grid_field_on(p, piece, pts[i, 0], pts[i, 1], pts[i, 2])
         out[i, 0] = gx
         out[i, 1] = gy

@@ -17,7 +17,7 @@ import math
 import numpy as np
 from numba import njit
 
-from ..bodies.kernel import field_piece, gravity_on
+from ..bodies.kernel import gravity_on
 
 # Dormand & Prince (1980) RK5(4)7M tableau.
 C2, C3, C4, C5 = 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0
@@ -32,14 +32,9 @@ E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253
 
 
 @njit(cache=True, nogil=True)
-def derivative(model, y: np.ndarray, out: np.ndarray) -> None:
-    """out = dy/dt in the rotating frame (gravity + centrifugal + Coriolis)."""
-    derivative_on(model, field_piece(model, y[0], y[1], y[2]), y, out)
-
-
-@njit(cache=True, nogil=True)
 def derivative_on(model, piece: int, y: np.ndarray, out: np.ndarray) -> None:
-    """out = dy/dt with gravity from one piece of the body's field (see :func:`tmgym.bodies.kernel.field_piece`)."""
+    """out = dy/dt in the rotating frame (gravity + centrifugal + Coriolis), with gravity from one piece of the
+    body's field (see :func:`tmgym.bodies.kernel.field_piece`)."""
     w = model.omega
     gx, gy, gz = gravity_on(model, piece, y[0], y[1], y[2])
     out[0] = y[3]
