@@ -31,10 +31,21 @@ E1, E3, E4, E5, E6, E7 = (71.0 / 57600.0, -71.0 / 16695.0, 71.0 / 1920.0, -17253
                           22.0 / 525.0, -1.0 / 40.0)
 
 
-@njit(cache=True, nogil=True)
-def derivative_on(model, piece: int, y: np.ndarray, out: np.ndarray) -> None:
-    """out = dy/dt in the rotating frame (gravity + centrifugal + Coriolis), with gravity from one piece of the
-    body's field (see :func:`tmgym.bodies.kernel.field_piece`)."""
+# The tableau as arrays, so a step is one loop over its stages (one inlined gravity call in the code).
+# Row s: the weights of f0 and of k[0..4] in the state at which stage s + 2 is evaluated; the last row is the
+# step's end y1 (first same as last: its derivative is the next step's f0).
+_A = np.array([
+    [A21, 0.0, 0.0, 0.0, 0.0, 0.0],
+    [A31, A32, 0.0, 0.0, 0.0, 0.0],
+    [A41, A42, A43, 0.0, 0.0, 0.0],
+    [A51, A52, A53, A54, 0.0, 0.0],
+    [A61, A62, A63, A64, A65, 0.0],
+    [B1, 0.0, B3, B4, B5, B6],
+])
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _derivative(model, piece: int, y: np.ndarray, out: np.ndarray) -> None:
     w = model.omega
     gx, gy, gz = gravity_on(model, piece, y[0], y[1], y[2])
     out[0] = y[3]
@@ -46,31 +57,31 @@ def derivative_on(model, piece: int, y: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True, nogil=True)
+def derivative_on(model, piece: int, y: np.ndarray, out: np.ndarray) -> None:
+    """out = dy/dt in the rotating frame (gravity + centrifugal + Coriolis), with gravity from one piece of the
+    body's field (see :func:`tmgym.bodies.kernel.field_piece`)."""
+    _derivative(model, piece, y, out)
+
+
+@njit(cache=True, nogil=True)
 def dopri5_step(model, piece: int, y0: np.ndarray, f0: np.ndarray, h: float, k: np.ndarray, tmp: np.ndarray,
                 y1: np.ndarray, f1: np.ndarray, rtol: float, atol: float) -> float:
     """One step of size h from (y0, f0): writes y1 and f1 = f(y1), returns the scaled error norm.
 
     Every stage takes gravity from ``piece``, the piece of the field holding y0, which f0 must come from
     too (:func:`derivative_on`). k is a (5, 6) work array for stages 2-6; tmp is a (6,) work array.
+    The stages are one loop around one inlined field evaluation: a compiled *call* that takes the body's
+    model costs a reference-count call per array of it (~0.4 us for a polyhedron, more than its field).
     """
-    for i in range(6):
-        tmp[i] = y0[i] + h * A21 * f0[i]
-    derivative_on(model, piece, tmp, k[0])
-    for i in range(6):
-        tmp[i] = y0[i] + h * (A31 * f0[i] + A32 * k[0, i])
-    derivative_on(model, piece, tmp, k[1])
-    for i in range(6):
-        tmp[i] = y0[i] + h * (A41 * f0[i] + A42 * k[0, i] + A43 * k[1, i])
-    derivative_on(model, piece, tmp, k[2])
-    for i in range(6):
-        tmp[i] = y0[i] + h * (A51 * f0[i] + A52 * k[0, i] + A53 * k[1, i] + A54 * k[2, i])
-    derivative_on(model, piece, tmp, k[3])
-    for i in range(6):
-        tmp[i] = y0[i] + h * (A61 * f0[i] + A62 * k[0, i] + A63 * k[1, i] + A64 * k[2, i] + A65 * k[3, i])
-    derivative_on(model, piece, tmp, k[4])
-    for i in range(6):
-        y1[i] = y0[i] + h * (B1 * f0[i] + B3 * k[1, i] + B4 * k[2, i] + B5 * k[3, i] + B6 * k[4, i])
-    derivative_on(model, piece, y1, f1)
+    for stage in range(6):
+        row = _A[stage]
+        state = y1 if stage == 5 else tmp
+        for i in range(6):
+            acc = row[0] * f0[i]
+            for j in range(1, stage + 1):
+                acc += row[j] * k[j - 1, i]
+            state[i] = y0[i] + h * acc
+        _derivative(model, piece, state, f1 if stage == 5 else k[stage])
     acc = 0.0
     for i in range(6):
         err = h * (E1 * f0[i] + E3 * k[1, i] + E4 * k[2, i] + E5 * k[3, i] + E6 * k[4, i] + E7 * f1[i])
