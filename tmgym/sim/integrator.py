@@ -46,6 +46,7 @@ _A = np.array([
 
 @njit(cache=True, nogil=True, inline="always")
 def _derivative(model, piece: int, y: np.ndarray, out: np.ndarray) -> None:
+    """The body of :func:`derivative_on`, inlined into the step."""
     w = model.omega
     gx, gy, gz = gravity_on(model, piece, y[0], y[1], y[2])
     out[0] = y[3]
@@ -72,6 +73,7 @@ def dopri5_step(model, piece: int, y0: np.ndarray, f0: np.ndarray, h: float, k: 
     too (:func:`derivative_on`). k is a (5, 6) work array for stages 2-6; tmp is a (6,) work array.
     The stages are one loop around one inlined field evaluation: a compiled *call* that takes the body's
     model costs a reference-count call per array of it (~0.4 us for a polyhedron, more than its field).
+    One call site, not six: several inlined copies in branches trip numba's IR inliner (issue #7802).
     """
     for stage in range(6):
         row = _A[stage]
