@@ -82,6 +82,38 @@ def test_a_piece_of_the_field_is_its_cell_within_a_margin(body, gridded):
     assert shifted > 20
 
 
+def test_a_trial_stage_below_the_grid_continues_its_piece(body, gridded):
+    """A step that crosses the surface can put a trial stage below the grid's inner band: it gets the formula of
+    the step's piece continued (cheap), not the direct sum; a point beyond the grid outside the body still gets
+    no grid value (the caller then takes the direct sum)."""
+    p = gridded.kernel_model().poly
+    h = float(p.grid_h[0])
+    sites, normals = body.surface_point(np.array([0.0, 30.0, -40.0]), np.array([10.0, 120.0, -100.0]))
+    checked = 0
+    for s, n in zip(sites, normals):
+        start = s + 0.5 * n
+        piece = pk.grid_piece(p, *start)
+        cell, lev, _, _, _ = pk.grid_cell(p, *start)
+        assert piece >= 0 and lev == 0
+        deep = s - 3.0 * h * n
+        assert pk.grid_cell(p, *deep)[0] < 0 and body.surface_function(deep) < 0.0
+        ok, u, gx, gy, gz = pk.grid_field_on(p, piece, *deep)
+        # the cell's own formula (interpolant plus near terms) at local coordinates outside [0, 1]
+        lo = p.grid_origin[0] + h * np.floor((start - p.grid_origin[0]) / h)
+        uvw = (deep - lo) / h
+        val, hx, hy, hz = pk.hermite_eval(p, cell, h, *uvw)
+        nu, nx, ny, nz = pk.near_terms(p, cell, *deep) if p.cell_edge_ptr[cell + 1] > p.cell_edge_ptr[cell] else (0, 0, 0, 0)
+        k = p.g_rho
+        assert ok
+        np.testing.assert_allclose([u, gx, gy, gz], [k * (val + nu), k * (hx + nx), k * (hy + ny), k * (hz + nz)],
+                                   rtol=1e-9)  # local coordinates computed another way: rounding
+        assert not np.allclose([gx, gy, gz], body.direct_field(deep)[1], rtol=1e-6)  # not the direct sum
+        checked += 1
+    assert checked == 3
+    top = pk.grid_piece(p, *(sites[0] + 150.0 * normals[0]))
+    assert top >= 0 and not pk.grid_field_on(p, top, *(sites[0] + 400.0 * normals[0]))[0]
+
+
 def test_grid_levels_cover_the_band_without_gaps(body):
     spec = FieldGridSpec(**COARSE).resolved(body)
     levels = plan_levels(body, spec)

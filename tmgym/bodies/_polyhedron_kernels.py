@@ -814,24 +814,34 @@ def grid_piece(p, x: float, y: float, z: float) -> int:
 def grid_field_on(p, piece: int, x: float, y: float, z: float):
     """grid_field on the cell ``piece`` (from grid_piece) if the point lies within PIECE_MARGIN of it, else
     (or with piece -1) on the point's own cell. The cell's formula (interpolant plus its exact near terms) is smooth, and a
-    margin of a tenth of a cell keeps it within the grid's accuracy (measure_error checks it)."""
-    if piece >= 0:
-        lev = 0
-        while lev + 1 < p.grid_h.shape[0] and p.grid_cell_offset[lev + 1] <= piece:
-            lev += 1
-        flat = piece - p.grid_cell_offset[lev]
-        nx = p.grid_dims[lev, 0]
-        ny = p.grid_dims[lev, 1]
-        h = p.grid_h[lev]
-        u = (x - p.grid_origin[lev, 0]) / h - flat % nx
-        v = (y - p.grid_origin[lev, 1]) / h - (flat // nx) % ny
-        w = (z - p.grid_origin[lev, 2]) / h - flat // (nx * ny)
-        lo = -PIECE_MARGIN
-        hi = 1.0 + PIECE_MARGIN
-        if lo <= u <= hi and lo <= v <= hi and lo <= w <= hi:
-            val, gx, gy, gz = _cell_field(p, p.grid_cell_slot[piece], h, u, v, w, x, y, z)
-            return True, val, gx, gy, gz
-    return grid_field(p, x, y, z)
+    margin of a tenth of a cell keeps it within the grid's accuracy (measure_error checks it).
+
+    A point that no cell covers but inside the body lies below the grid's inner band, where a trial stage of a
+    long step that crosses the surface can land. It gets the piece's formula continued, not the direct sum
+    (~100 times the cost): only the exterior is physical, and the engine re-integrates up to the crossing."""
+    if piece < 0:
+        return grid_field(p, x, y, z)
+    lev = 0
+    while lev + 1 < p.grid_h.shape[0] and p.grid_cell_offset[lev + 1] <= piece:
+        lev += 1
+    flat = piece - p.grid_cell_offset[lev]
+    nx = p.grid_dims[lev, 0]
+    ny = p.grid_dims[lev, 1]
+    h = p.grid_h[lev]
+    u = (x - p.grid_origin[lev, 0]) / h - flat % nx
+    v = (y - p.grid_origin[lev, 1]) / h - (flat // nx) % ny
+    w = (z - p.grid_origin[lev, 2]) / h - flat // (nx * ny)
+    cell = p.grid_cell_slot[piece]
+    lo = -PIECE_MARGIN
+    hi = 1.0 + PIECE_MARGIN
+    if not (lo <= u <= hi and lo <= v <= hi and lo <= w <= hi):
+        own, own_lev, ou, ov, ow = grid_cell(p, x, y, z)
+        if own >= 0:
+            cell, h, u, v, w = own, p.grid_h[own_lev], ou, ov, ow
+        elif not signed_distance(p, x, y, z) < 0.0:
+            return False, 0.0, 0.0, 0.0, 0.0
+    val, gx, gy, gz = _cell_field(p, cell, h, u, v, w, x, y, z)
+    return True, val, gx, gy, gz
 
 
 @njit(cache=True, inline="always")
