@@ -85,20 +85,22 @@ def _releases(body, n_sites: int, e: float, height: float):
     return lat, lon, sp.point + height * sp.normal, -speed[:, None] * sp.normal
 
 
-def bench_trajectories(bodies: dict, n_sites: int, repeats: int, e: float = 0.1, height: float = 100.0) -> dict:
+def bench_trajectories(bodies: dict, n_sites: int, repeats: int, e: float = 0.1, height: float = 100.0,
+                       **tolerances) -> dict:
+    """Single ``simulate`` calls per site; ``tolerances`` (rtol, atol) go to the simulator."""
     from tmgym.sim import simulate
 
     out = {}
     for name, body in bodies.items():
         _, _, p0, v0 = _releases(body, n_sites, e, height)
-        simulate(body, p0[0], v0[0], restitution=e)  # compile
+        simulate(body, p0[0], v0[0], restitution=e, **tolerances)  # compile
         per = []
         status = []
         steps = []
         for i in range(len(p0)):
-            m, _ = _median_time(lambda: simulate(body, p0[i], v0[i], restitution=e), repeats)
+            m, _ = _median_time(lambda: simulate(body, p0[i], v0[i], restitution=e, **tolerances), repeats)
             per.append(m)
-            r = simulate(body, p0[i], v0[i], restitution=e)
+            r = simulate(body, p0[i], v0[i], restitution=e, **tolerances)
             status.append(r.status)
             steps.append(r.n_steps)
         out[name] = {"median_s": statistics.median(per), "per_site": per, "steps": statistics.median(steps),
@@ -154,6 +156,8 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--direct-repeats", type=int, default=3, help="repeats of the (slow) direct-gravity comparison")
     ap.add_argument("--skip", nargs="*", default=[], choices=["direct", "trajectories", "calls"])
+    ap.add_argument("--rtol", type=float, default=None, help="integrator tolerance (default: the simulator's)")
+    ap.add_argument("--atol", type=float, default=None)
     ap.add_argument("--fine", action="store_true",
                     help="also time the fine exact field (spacing R/64; ~190 MiB, built once in ~5 min)")
     args = ap.parse_args(argv)
@@ -206,12 +210,13 @@ def _print_trajectories(castalia, fielded: dict, args) -> None:
     from tmgym.bodies import Ellipsoid
 
     bodies = {"nominal ellipsoid": Ellipsoid.nominal(), **fielded}
-    tr = bench_trajectories(bodies, args.sites, args.repeats)
-    tr_direct = bench_trajectories({"Castalia, direct": castalia}, max(2, args.sites // 6), 1)
+    tol = {k: v for k, v in (("rtol", args.rtol), ("atol", args.atol)) if v is not None}
+    tr = bench_trajectories(bodies, args.sites, args.repeats, **tol)
+    tr_direct = bench_trajectories({"Castalia, direct": castalia}, max(2, args.sites // 6), 1, **tol)
     tr.update(tr_direct)
     base = tr["nominal ellipsoid"]["median_s"]
     print(f"\n### One trajectory, e = 0.1, released 100 m above a site at eq. (11) speed (single call, median over "
-          f"sites of the median of {args.repeats} repeats)\n")
+          f"sites of the median of {args.repeats} repeats; tolerances {tol or 'default'})\n")
     print("| body | sites | settled | steps (median) | median ms | ratio to ellipsoid |\n|---|---:|---:|---:|---:|---:|")
     for name, r in tr.items():
         print(f"| {name} | {r['n']} | {r['settled']} | {r['steps']:.0f} | {r['median_s'] * 1e3:.2f} | "
