@@ -80,7 +80,8 @@ def test_human_mode_without_a_display_warns_and_returns_none():
         warnings.simplefilter("always")
         assert env.render() is None
     assert any("interactive" in str(w.message) for w in caught)
-    with pytest.raises(ValueError, match="render_mode"):
+    with pytest.raises(ValueError, match="render_mode"), warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # gymnasium's own notice of the unknown mode, before our error
         gym.make("tmgym/TMRelease-v0", render_mode="ascii")
 
 
