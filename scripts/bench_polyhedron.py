@@ -29,6 +29,13 @@ SHAPE = Path(__file__).resolve().parents[1].parent / "shared" / "shapes" / "cast
 SMOOTH = {"near_radius": 0.0}  # the smooth precomputed field
 
 
+def load_castalia():
+    """The paper's Castalia: the radar model scaled to a 265 m mean radius, 3 g/cm^3, 19 h period (direct field)."""
+    from tmgym.bodies import Polyhedron
+
+    return Polyhedron.from_file(SHAPE, unit="km", density=3000.0, rotation_period=19 * 3600.0, mean_radius=265.0)
+
+
 def fine_field(mean_radius: float) -> dict:
     """Exact near terms on a lattice twice as fine as the default, with a near radius that keeps ~1e-4."""
     h0 = mean_radius / 64.0
@@ -167,12 +174,12 @@ def main(argv=None) -> None:
         raise SystemExit(f"needs the Castalia shape model at {SHAPE}")
 
     from tmgym._parallel import default_threads
-    from tmgym.bodies import Ellipsoid, Polyhedron
+    from tmgym.bodies import Ellipsoid
     from tmgym.bodies.field_grid import FieldGridSpec, load_or_build
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"tmgym threads {default_threads()}; load average {os.getloadavg()[0]:.1f}")
-    castalia = Polyhedron.from_file(SHAPE, unit="km", density=3000.0, rotation_period=19 * 3600.0, mean_radius=265.0)
+    castalia = load_castalia()
     fields = {"Castalia, grid": ("default FieldGridSpec: exact near terms", {}),
               "Castalia, smooth grid": ("smooth: FieldGridSpec(near_radius=0)", SMOOTH)}
     if args.fine:

@@ -17,12 +17,17 @@ lifted from the surface at log-uniform heights (1 mm to one cell), so edges and 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-SHAPE = Path(__file__).resolve().parents[1].parent / "shared" / "shapes" / "castalia.obj"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_polyhedron import SHAPE, load_castalia  # noqa: E402
+
+from tmgym.bodies.field_grid import LATTICE_SHIFT  # noqa: E402
+
 _EXPONENTS = np.array([(i, j, k) for i in range(4) for j in range(4) for k in range(4)])
 
 
@@ -38,7 +43,8 @@ def tricubic_design(uvw: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, 
 
 
 def exterior_points(body, mesh, lo: np.ndarray, h: float, margin: float, n: int, rng) -> np.ndarray:
-    """Points outside the body in the cell [lo, lo + h]^3 widened by margin * h: uniform, and lifted from the surface."""
+    """Points outside the body in the cell [lo, lo + h]^3 widened by margin * h: uniform, and lifted from the
+    surface."""
     import trimesh
 
     a = lo - margin * h + rng.random((n, 3)) * (1.0 + 2.0 * margin) * h
@@ -57,7 +63,7 @@ def best_fit_errors(body, divisor: int, n_cells: int, margin: float, seed: int =
     h = body.mean_radius / divisor
     rng = np.random.default_rng(seed)
     surface, _ = trimesh.sample.sample_surface(mesh, n_cells, seed=3)
-    origin = body.vertices.min(axis=0) - 0.1234567 * h  # as the field's lattice: planes off axis-aligned facets
+    origin = body.vertices.min(axis=0) - LATTICE_SHIFT * h  # cells placed as the field's lattice places them
     corners = origin + np.floor((surface - origin) / h) * h
     worst = []
     for lo in corners:
@@ -85,10 +91,9 @@ def main(argv=None) -> None:
     args = ap.parse_args(argv)
     if not SHAPE.is_file():
         raise SystemExit(f"needs the Castalia shape model at {SHAPE}")
-    from tmgym.bodies import Polyhedron
-
-    body = Polyhedron.from_file(SHAPE, unit="km", density=3000.0, rotation_period=19 * 3600.0, mean_radius=265.0)
-    print("| cell size | cells | median | 90% | 99% | max | cells above 1e-4 | s |\n|---|---:|---:|---:|---:|---:|---:|---:|")
+    body = load_castalia()
+    print("| cell size | cells | median | 90% | 99% | max | cells above 1e-4 | s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
     for d in args.divisors:
         t = time.perf_counter()
         e = best_fit_errors(body, d, args.cells, args.margin)

@@ -81,16 +81,15 @@ def main(argv=None) -> None:
     ap.add_argument("--repeats", type=int, default=300, help="copies of each of the 24 releases")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from bench_polyhedron import SHAPE, SMOOTH, _releases, fine_field
+    from bench_polyhedron import SMOOTH, _releases, fine_field, load_castalia
 
-    from tmgym.bodies import Ellipsoid, Polyhedron
+    from tmgym.bodies import Ellipsoid
     from tmgym.sim import simulate_batch
 
     if args.body == "ellipsoid":
         body = Ellipsoid.nominal()
     else:
-        castalia = Polyhedron.from_file(SHAPE, unit="km", density=3000.0, rotation_period=19 * 3600.0,
-                                        mean_radius=265.0)
+        castalia = load_castalia()
         spec = {"smooth": SMOOTH, "default": {}, "fine": fine_field(castalia.mean_radius)}[args.body]
         body = castalia.with_field("grid", **spec)
     _, _, p0, v0 = _releases(body, 24, 0.1, 100.0)

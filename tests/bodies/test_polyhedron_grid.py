@@ -102,7 +102,8 @@ def test_a_trial_stage_below_the_grid_continues_its_piece(body, gridded):
         lo = p.grid_origin[0] + h * np.floor((start - p.grid_origin[0]) / h)
         uvw = (deep - lo) / h
         val, hx, hy, hz = pk.hermite_eval(p, cell, h, *uvw)
-        nu, nx, ny, nz = pk.near_terms(p, cell, *deep) if p.cell_edge_ptr[cell + 1] > p.cell_edge_ptr[cell] else (0, 0, 0, 0)
+        has_near = p.cell_edge_ptr[cell + 1] > p.cell_edge_ptr[cell]
+        nu, nx, ny, nz = pk.near_terms(p, cell, *deep) if has_near else (0.0, 0.0, 0.0, 0.0)
         k = p.g_rho
         assert ok
         np.testing.assert_allclose([u, gx, gy, gz], [k * (val + nu), k * (hx + nx), k * (hy + ny), k * (hz + nz)],

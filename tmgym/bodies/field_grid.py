@@ -66,6 +66,9 @@ FORMAT_VERSION = 4
 _GRID_FIELDS = ("cell_sign", "grid_origin", "grid_h", "grid_dims", "grid_cell_offset", "grid_cell_slot", "cell_corners",
                 "node_data", "cell_face_ptr", "cell_faces", "cell_face_reach", "cell_edge_ptr", "cell_edges")
 _SQRT3_2 = math.sqrt(3.0) / 2.0
+#: lattice origins sit this fraction of a cell off the mesh's box: an irrational shift keeps lattice planes off
+#: axis-aligned facets
+LATTICE_SHIFT = 0.1234567
 
 
 @dataclass(frozen=True)
@@ -292,8 +295,7 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
     for k, lv in enumerate(levels):
         h = lv.h
         pad = max(lv.hi, 0.0) + 2.0 * h
-        # an irrational shift keeps lattice planes off axis-aligned facets
-        origin = lo_box - pad - 0.1234567 * h
+        origin = lo_box - pad - LATTICE_SHIFT * h
         dims = np.ceil((hi_box + pad - origin) / h).astype(np.int64)
         centres = _cell_centres(origin, h, dims)
         sd = _signed_distances(p, centres)
