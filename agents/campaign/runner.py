@@ -98,13 +98,16 @@ def _work(fn: ChunkFn, ctx: CampaignContext, chunk: Chunk) -> bytes:
     return storage.encode_chunk(chunk, fn(ctx, chunk))
 
 
-def _serial(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, **_: Any) -> Iterator[Outcome]:
+def _serial(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn,
+            stop: threading.Event | None = None, **_: Any) -> Iterator[Outcome]:
     for chunk in chunks:
         for attempt in range(1, retries + 2):
             try:
                 yield Outcome(chunk, _work(fn, ctx, chunk), attempts=attempt)
                 break
             except Exception as exc:  # noqa: BLE001 - reported, the others go on
+                if stop is not None and stop.is_set():  # most likely the stop itself, wrapped by a library
+                    raise KeyboardInterrupt("stop requested") from exc
                 if attempt > retries:
                     yield Outcome(chunk, None, *_error_text(exc), attempts=attempt)
 
@@ -243,6 +246,61 @@ def _ray(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, w
 _RUN = {"serial": _serial, "local": _local, "ray": _ray}
 
 
+class _StopOnSignal:
+    """SIGTERM and Ctrl-C stop a run: the handler records the stop, then raises KeyboardInterrupt.
+
+    The exception can land inside any library's code, which may swallow it or wrap it in another
+    error (a chunk that raises is retried), so the driver also checks the record between chunks:
+    a stop is never lost, at worst it waits for the chunk at hand. Only the main thread can set
+    handlers; elsewhere this does nothing and Ctrl-C behaves as Python's default.
+    """
+
+    SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+    def __init__(self) -> None:
+        self.event = threading.Event()
+        self._old: dict[int, Any] = {}
+
+    def _handle(self, signum: int, frame: Any) -> None:
+        self.event.set()
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    def check(self) -> None:
+        """Raise KeyboardInterrupt if a stop was requested (and its exception went astray)."""
+        if self.event.is_set():
+            raise KeyboardInterrupt("stop requested")
+
+    def __enter__(self) -> "_StopOnSignal":
+        if threading.current_thread() is threading.main_thread():
+            self._old = {sig: signal.signal(sig, self._handle) for sig in self.SIGNALS}
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        for sig, old in self._old.items():
+            signal.signal(sig, old)
+
+
+def _record(root: Path, out: Outcome, summary: RunSummary, bar: Any, t_start: float, stopper: _StopOnSignal) -> None:
+    """Write one outcome (or report its failure) and update the summary and the progress bar.
+
+    A failure that comes back after a stop was requested is not reported: it is most likely the
+    stop itself, and the chunk, not written, runs again on resume."""
+    if out.data is not None:
+        storage.write_encoded(root, out.chunk, out.data)
+        summary.written += 1
+        summary.trajectories += out.chunk.n_releases
+    else:
+        stopper.check()
+        summary.failures.append({"chunk": out.chunk.key, "error": out.error, "attempts": out.attempts,
+                                 "traceback": out.detail, **out.chunk.as_dict()})
+        bar.write(f"chunk {out.chunk.key} failed after {out.attempts} attempts: {out.error}")
+    bar.update(1)
+    rate = summary.trajectories / max(time.perf_counter() - t_start, 1e-9)
+    bar.set_postfix_str(f"{rate:,.0f} traj/s" + (f", {len(summary.failures)} failed" if summary.failures else ""),
+                        refresh=False)
+    stopper.check()
+
+
 # --- the driver ---------------------------------------------------------------------------------
 def build_context(spec: CampaignSpec, threads_per_worker: int = 1) -> CampaignContext:
     """Build the body once and make every policy once (a bad model fails here, before any chunk runs)."""
@@ -252,10 +310,6 @@ def build_context(spec: CampaignSpec, threads_per_worker: int = 1) -> CampaignCo
     for p in spec.policies:
         make_policy_for(spec, p.name, env_config)
     return CampaignContext(spec=spec, body=body, threads_per_worker=threads_per_worker)
-
-
-def _interrupt(signum: int, frame: Any) -> None:
-    raise KeyboardInterrupt(f"signal {signum}")
 
 
 def run_campaign(spec: "CampaignSpec | str | Path", *, executor: str = "ray", address: str | None = None,
@@ -302,28 +356,16 @@ def run_campaign(spec: "CampaignSpec | str | Path", *, executor: str = "ray", ad
         bar = tqdm(total=len(chunks), initial=summary.skipped, unit="chunk", desc=spec.name, disable=not progress,
                    dynamic_ncols=True, smoothing=0.05)
         t_start = time.perf_counter()
-        in_main = threading.current_thread() is threading.main_thread()
-        old_term = signal.signal(signal.SIGTERM, _interrupt) if in_main else None  # SIGTERM stops as Ctrl-C does
+        stopper = _StopOnSignal()
         try:
-            for out in _RUN[executor](ctx, todo, spec.retries, chunk_fn, workers=workers, address=address):
-                if out.data is not None:
-                    storage.write_encoded(root, out.chunk, out.data)
-                    summary.written += 1
-                    summary.trajectories += out.chunk.n_releases
-                else:
-                    summary.failures.append({"chunk": out.chunk.key, "error": out.error, "attempts": out.attempts,
-                                             "traceback": out.detail, **out.chunk.as_dict()})
-                    bar.write(f"chunk {out.chunk.key} failed after {out.attempts} attempts: {out.error}")
-                bar.update(1)
-                rate = summary.trajectories / max(time.perf_counter() - t_start, 1e-9)
-                bar.set_postfix_str(f"{rate:,.0f} traj/s" + (f", {len(summary.failures)} failed"
-                                                             if summary.failures else ""), refresh=False)
+            with stopper:
+                for out in _RUN[executor](ctx, todo, spec.retries, chunk_fn, workers=workers, address=address,
+                                          stop=stopper.event):
+                    _record(root, out, summary, bar, t_start, stopper)
         except KeyboardInterrupt:
             summary.interrupted = True
         finally:
             bar.close()
-            if in_main:
-                signal.signal(signal.SIGTERM, old_term)
     summary.wall_s = time.perf_counter() - t0
     storage.write_failures(root, summary.failures)
     record.update(finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"), written=summary.written,

@@ -35,6 +35,10 @@ def tiny(tmp_path: Path, name: str = "tiny", **kw) -> dict:
     return spec
 
 
+LONG = {"policies": ["analytic"], "releases_per_site": 150, "chunk_size": 3}  # the runs that get stopped
+LONG_CHUNKS = 300  # 3 sites x 2 restitutions x 50 blocks: some seconds uninterrupted, so a stop lands mid-run
+
+
 def file_digests(root: Path) -> dict[str, str]:
     return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest() for p in storage.chunk_files(root)}
 
@@ -172,9 +176,9 @@ def test_local_ray_with_two_workers_gives_the_same_dataset(tmp_path, reference, 
 
 def test_resume_after_a_kill_gives_the_same_dataset(tmp_path):
     """A run killed with SIGKILL mid-way and rerun gives the dataset of an uninterrupted run, byte for byte."""
-    spec = tiny(tmp_path, name="long", policies=["analytic"], releases_per_site=60, chunk_size=3)  # 120 chunks
+    spec = tiny(tmp_path, name="long", **LONG)
     ref = run_campaign({**spec, "output_dir": str(tmp_path / "ref")}, executor="serial", progress=False)
-    assert ref.written == 120
+    assert ref.written == LONG_CHUNKS
     spec_path = tmp_path / "long.yaml"
     spec_path.write_text(yaml.safe_dump(spec))
     root = tmp_path / "long"
@@ -187,32 +191,61 @@ def test_resume_after_a_kill_gives_the_same_dataset(tmp_path):
     os.killpg(proc.pid, signal.SIGKILL)  # no chance to clean up
     proc.wait()
     written = len(storage.chunk_files(root))
-    assert 3 <= written < 120, f"the kill should land mid-run (found {written} of 120 chunk files)"
+    assert 3 <= written < LONG_CHUNKS, f"the kill should land mid-run (found {written} of {LONG_CHUNKS} chunk files)"
     s = run_campaign(spec_path, executor="serial", progress=False)
-    assert s.skipped == written and s.written == 120 - written
+    assert s.skipped == written and s.written == LONG_CHUNKS - written
     assert not list(root.glob("policy=*/site=*/.tmp-*"))  # a write cut short leaves nothing behind
     assert_same_dataset(tmp_path / "ref", root)
     log = [yaml.safe_load(line) for line in (root / storage.RUN_LOG).read_text().splitlines()]
-    assert log[-1]["skipped"] == written and log[-1]["written"] == 120 - written
+    assert log[-1]["skipped"] == written and log[-1]["written"] == LONG_CHUNKS - written
 
 
 def test_sigterm_stops_cleanly_and_says_so(tmp_path):
-    spec = tiny(tmp_path, name="term", policies=["analytic"], releases_per_site=60, chunk_size=3)
+    spec = tiny(tmp_path, name="term", **LONG)
     spec_path = tmp_path / "term.yaml"
     spec_path.write_text(yaml.safe_dump(spec))
     root = tmp_path / "term"
     proc = subprocess.Popen([sys.executable, "-m", "agents.campaign.cli", "run", str(spec_path), "--serial",
                              "--no-progress"], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 300
-    while len(storage.chunk_files(root)) < 3 and proc.poll() is None and time.monotonic() < deadline:
+    while not storage.chunk_files(root) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.002)
     proc.terminate()
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "interrupted: rerun the same command to resume" in err
     last = yaml.safe_load((root / storage.RUN_LOG).read_text().splitlines()[-1])
-    assert last["interrupted"] is True and last["written"] == len(storage.chunk_files(root)) < 120
+    assert last["interrupted"] is True and last["written"] == len(storage.chunk_files(root)) < LONG_CHUNKS
     assert not list(root.glob("policy=*/site=*/.tmp-*"))
+
+
+@pytest.mark.parametrize("library", ["swallows", "wraps"])
+def test_a_stop_is_not_lost_when_a_library_swallows_or_wraps_the_interrupt(tmp_path, reference, library):
+    """SIGTERM's KeyboardInterrupt can land in any library's code, which may swallow it or wrap it in its own
+    error (a chunk that raises is retried): the run still stops at that chunk and says it was interrupted."""
+    spec = tiny(tmp_path)
+    at = [c.key for c in make_chunks(load_spec(spec))].index(FLAKY_KEY)
+    sent = []
+
+    def chunk_fn(ctx, chunk):
+        if chunk.key == FLAKY_KEY and not sent:
+            sent.append(chunk.key)
+            try:
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(5.0)  # the handler's KeyboardInterrupt lands in here
+            except BaseException as exc:
+                if library == "wraps":
+                    raise RuntimeError("a library's own error") from exc
+        return run_chunk(ctx, chunk)
+
+    s = run_campaign(spec, executor="serial", progress=False, chunk_fn=chunk_fn)
+    assert sent == [FLAKY_KEY] and s.interrupted and not s.failures
+    assert s.written == (at + 1 if library == "swallows" else at)  # a wrapped stop is not charged to the chunk
+    root = tmp_path / "tiny"
+    assert storage.read_failures(root) == []
+    s2 = run_campaign(spec, executor="serial", progress=False)
+    assert s2.skipped == s.written and s2.written == 24 - s.written and not s2.interrupted
+    assert_same_dataset(reference, root)
 
 
 # --- failures -----------------------------------------------------------------------------------
