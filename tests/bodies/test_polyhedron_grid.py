@@ -345,3 +345,52 @@ def test_exterior_continuation_removes_the_jump_of_the_hessian(body):
     assert abs(dgn(cont, 1) - dgn(cont, -1)) < 0.02 * k
     u_in, _, inside = exterior_field(body, (c - d * n)[None])
     assert inside[0] and u_in[0] > body.direct_field(c - d * n)[0]  # U_in + 2 pi G rho d^2
+
+
+def test_face_under_finds_the_facet_just_above_a_point_and_nothing_outside(body):
+    """Just below a facet's centre the facet fills nearly a hemisphere (solid angle ~2 pi); just above it, or deep
+    inside, no facet fills more than pi."""
+    p = body.arrays
+    hits = 0
+    for f in range(0, len(body.faces), 97):
+        n = p.face_normals[f]
+        c = body.vertices[body.faces[f]].mean(axis=0)
+        assert pk.face_under(p, *(c - 0.05 * n)) == f
+        assert pk.face_under(p, *(c + 0.05 * n)) == -1
+        hits += 1
+    assert hits >= 3 and pk.face_under(p, 0.0, 0.0, 0.0) == -1
+
+
+def test_exact_near_terms_continue_the_exterior_field_below_a_facet(body, gridded):
+    """With exact near terms the grid stands for the exterior field continued through the facet just above a
+    point (U_in + 2 pi G rho d^2): across a facet d(g.n)/dn jumps by 4 pi G rho in the true field and not in the
+    grid, and below the surface the grid agrees with that continuation (exterior_field(through="under"))."""
+    p = gridded.kernel_model().poly
+    k = 4 * np.pi * body.arrays.g_rho
+    bound = 2.0 * gridded.field_grid.errors["g_rel_max"]
+    d = 0.02
+    checked = 0
+    for f in range(0, len(body.faces), 61):
+        n = body.arrays.face_normals[f]
+        c = body.vertices[body.faces[f]].mean(axis=0)
+        piece = pk.grid_piece(p, *c)
+        if piece < 0 or p.cell_edge_ptr[p.grid_cell_slot[piece] + 1] == p.cell_edge_ptr[p.grid_cell_slot[piece]]:
+            continue  # a cell without near terms
+        grid = lambda x: np.array(pk.grid_field_on(p, piece, *x)[2:])  # noqa: E731 - one cell's formula
+        direct = lambda x: body.direct_field(x)[1]  # noqa: E731
+
+        def dgn(field, side):  # one-sided derivative of g.n along n at the facet centre
+            a, b = c + side * d * n, c + side * 2 * d * n
+            return side * (field(b) @ n - field(a) @ n) / d
+
+        assert abs((dgn(direct, 1) - dgn(direct, -1)) - k) < 0.02 * k
+        assert abs(dgn(grid, 1) - dgn(grid, -1)) < 0.02 * k
+        below = c - 0.5 * n
+        _, g_cont, continued = exterior_field(body, below[None], through="under")
+        assert continued[0]
+        assert np.linalg.norm(grid(below) - g_cont[0]) < bound * np.linalg.norm(g_cont[0])
+        jump = -0.5 * k * n  # the continuation's gradient, 4 pi G rho (height above the plane) n
+        assert np.linalg.norm(grid(below) - direct(below) - jump) < bound * np.linalg.norm(g_cont[0])
+        checked += 1
+    assert checked >= 5
+

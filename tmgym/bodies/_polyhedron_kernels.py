@@ -797,6 +797,11 @@ def grid_cell(p, x: float, y: float, z: float):
 #: how far (fraction of a cell) a step's stages may leave the cell they started in and still use its formula
 PIECE_MARGIN = 0.1
 
+#: A point sees the face it lies just below under a solid angle near 2 pi (a half-plane: 2 (pi - phi) at
+#: angle phi from it). Where the largest one exceeds pi the point is below that face, within 90 degrees of
+#: its plane, which is inside the body wherever the mesh's edges have interior angles of 90 degrees or more.
+UNDER_SOLID_ANGLE = math.pi
+
 
 @njit(cache=True, inline="always")
 def grid_piece(p, x: float, y: float, z: float) -> int:
@@ -922,6 +927,11 @@ def near_terms(p, cell: int, x: float, y: float, z: float):
 
     Edge term 1/2 q L (q = r.E.r) has gradient -E r L + 1/2 q grad L; face term -1/2 d^2 w has
     gradient n d w - 1/2 d^2 grad w (the extra parts cancel only in the full sum).
+
+    Just below a face (:func:`face_under`) the face's solid angle is taken 4 pi lower: the exterior field
+    continued through that face (U_in + 2 pi d^2, as :func:`add_continuation`), so the field has no jump of
+    its Hessian at the surface, where a step that crosses it puts trial stages. The interpolated
+    remainder (the direct sum less these terms) is the same either way.
     """
     vt = p.vertices
     u = 0.0
@@ -958,6 +968,9 @@ def near_terms(p, cell: int, x: float, y: float, z: float):
             gx += c * (rx / ri + sx / rj)
             gy += c * (ry / ri + sy / rj)
             gz += c * (rz / ri + sz / rj)
+    w_under = UNDER_SOLID_ANGLE
+    d_under = 0.0
+    f_under = -1
     for m in range(p.cell_face_ptr[cell], p.cell_face_ptr[cell + 1]):
         f = p.cell_faces[m]
         a = p.faces[f, 0]
@@ -980,6 +993,10 @@ def near_terms(p, cell: int, x: float, y: float, z: float):
         ny = p.face_normals[f, 1]
         nz = p.face_normals[f, 2]
         d = p.face_offsets[f] - (nx * x + ny * y + nz * z)
+        if w > w_under:
+            w_under = w
+            d_under = d
+            f_under = f
         u -= 0.5 * d * d * w
         gx += nx * d * w
         gy += ny * d * w
@@ -991,6 +1008,12 @@ def near_terms(p, cell: int, x: float, y: float, z: float):
         gx -= hd * (x1 + x2 + x3)
         gy -= hd * (y1 + y2 + y3)
         gz -= hd * (z1 + z2 + z3)
+    if f_under >= 0:  # just below face f_under: the exterior field continued through it (w_f -> w_f - 4 pi)
+        k = 4.0 * math.pi
+        u += 0.5 * k * d_under * d_under
+        gx -= k * d_under * p.face_normals[f_under, 0]
+        gy -= k * d_under * p.face_normals[f_under, 1]
+        gz -= k * d_under * p.face_normals[f_under, 2]
     return u, gx, gy, gz
 
 
@@ -1701,6 +1724,35 @@ def _segment_z(rv, a, b) -> float:
     if den <= 1e-300:
         return 0.0
     return (ax * by - ay * bx) * (ra + rb) / den
+
+
+@njit(cache=True)
+def face_under(p, x: float, y: float, z: float) -> int:
+    """The face that fills the largest solid angle of the view from the point, if above UNDER_SOLID_ANGLE; else -1.
+
+    The rule :func:`near_terms` applies to its cell's faces (the face it finds is always among them)."""
+    vt = p.vertices
+    best = UNDER_SOLID_ANGLE
+    under = -1
+    for f in range(p.faces.shape[0]):
+        a = p.faces[f, 0]
+        b = p.faces[f, 1]
+        c = p.faces[f, 2]
+        ax = vt[a, 0] - x
+        ay = vt[a, 1] - y
+        az = vt[a, 2] - z
+        bx = vt[b, 0] - x
+        by = vt[b, 1] - y
+        bz = vt[b, 2] - z
+        cx = vt[c, 0] - x
+        cy = vt[c, 1] - y
+        cz = vt[c, 2] - z
+        w = _solid_angle(ax, ay, az, math.sqrt(ax * ax + ay * ay + az * az), bx, by, bz,
+                         math.sqrt(bx * bx + by * by + bz * bz), cx, cy, cz, math.sqrt(cx * cx + cy * cy + cz * cz))
+        if w > best:
+            best = w
+            under = f
+    return under
 
 
 @njit(cache=True)

@@ -18,7 +18,10 @@ disk, keyed by the mesh's hash and the grid options (not the density: values are
   corner data are the full values minus the exact derivatives of its near terms
   (:func:`tmgym.bodies._polyhedron_kernels.face_jet8` / ``edge_jet8``). The cut through the
   surface at the edge of the near patch leaves the interpolated remainder an error of about
-  0.2 h^3 / near_radius^2 (per unit G rho), which sets the defaults.
+  0.2 h^3 / near_radius^2 (per unit G rho), which sets the defaults. Just below a facet the near
+  terms give the exterior field continued through it (see ``near_terms``): no jump of the Hessian
+  at the surface, so a step that crosses it is not rejected for it (the exact fields then take
+  ~2/3 of the steps they took with the interior field there).
 * The same near lists make the surface function cheap: the signed distance, exact within
   ``sd_cap`` = near_radius - h_0 sqrt(3)/2 of the surface and clamped to +-sd_cap beyond. Each
   list is sorted by distance from the cell centre with a lower bound per entry, so a search
@@ -61,7 +64,7 @@ from . import _polyhedron_kernels as _pk
 if TYPE_CHECKING:  # pragma: no cover
     from .polyhedron import Polyhedron
 
-FORMAT_VERSION = 4
+FORMAT_VERSION = 5
 #: the PolyhedronArrays fields a grid provides
 _GRID_FIELDS = ("cell_sign", "grid_origin", "grid_h", "grid_dims", "grid_cell_offset", "grid_cell_slot", "cell_corners",
                 "node_data", "cell_face_ptr", "cell_faces", "cell_face_reach", "cell_edge_ptr", "cell_edges")
@@ -436,21 +439,30 @@ def sample_flight_points(body: "Polyhedron", n: int, max_height: float, inner_de
     return np.ascontiguousarray(pts + nrm * heights[:, None] + jitter)
 
 
-def exterior_field(body: "Polyhedron", points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(U, g, inside) of the exterior field, exact: the direct sum outside the body, and below the surface its
-    continuation through the nearest facet (what the precomputed field tabulates there)."""
+CONTINUATIONS = ("nearest", "under")
+
+
+def exterior_field(body: "Polyhedron", points: np.ndarray,
+                   through: str = "nearest") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(U, g, continued) of the exterior field, exact: the direct sum outside the body, and below the surface its
+    continuation through one facet, which the precomputed fields stand for there: ``"nearest"``, the nearest
+    facet (the smooth field's nodes), or ``"under"``, the facet the point lies just below
+    (:func:`_polyhedron_kernels.face_under`; the exact near terms). ``continued`` flags the points continued."""
+    if through not in CONTINUATIONS:
+        raise ValueError(f"through must be one of {CONTINUATIONS}, got {through!r}")
     pts = np.ascontiguousarray(points, dtype=np.float64)
     p = body.arrays._replace(g_rho=1.0)
     data = _full_at(p, pts)
     flags = np.zeros(len(pts), dtype=np.int8)
-    run_chunked(lambda lo, hi: _continue_fill(p, pts, data, flags, lo, hi), len(pts), chunk=4096)
+    fill = _continue_fill if through == "nearest" else _continue_under_fill
+    run_chunked(lambda lo, hi: fill(p, pts, data, flags, lo, hi), len(pts), chunk=1024)
     k = body.arrays.g_rho
     return k * data[:, 0], k * np.ascontiguousarray(data[:, 1:4]), flags.astype(bool)
 
 
 def measure_error(body: "Polyhedron", grid: FieldGrid, n: int, points: np.ndarray | None = None) -> dict[str, float]:
     """Largest relative errors of |g| (|g_grid - g| / |g|) and of U against the field the grid stands for (the
-    direct sum; for the smooth field below the surface, :func:`exterior_field`), over covered points: all of
+    direct sum outside; below the surface its continuation, :func:`exterior_field`), over covered points: all of
     them (``g_rel_max``), those outside the body where a marker flies (``g_rel_max_outside``) and those below
     the surface (``g_rel_max_inside``)."""
     spec = grid.spec
@@ -458,8 +470,8 @@ def measure_error(body: "Polyhedron", grid: FieldGrid, n: int, points: np.ndarra
         points = sample_flight_points(body, n, spec.max_height, spec.inner_depth)
     p_grid = grid.attach(body.arrays)
     u_g, g_g, covered = _grid_many(p_grid, points)
-    if spec.near_radius > 0.0:  # exact near terms: the grid follows the true field inside too
-        u_d, g_d = body.direct_field(points)
+    if spec.near_radius > 0.0:  # exact near terms: the true field inside, continued just below a facet
+        u_d, g_d, _ = exterior_field(body, points, through="under")
         inside = body.surface_function(points) < 0.0
     else:
         u_d, g_d, inside = exterior_field(body, points)
@@ -669,3 +681,19 @@ def _continue_fill(p, nodes, data, flags, lo, hi):
             continue
         _pk.add_continuation(p, f, x, y, z, data[i])
         flags[i] = 1
+
+
+@njit(cache=True, nogil=True)
+def _continue_under_fill(p, pts, data, flags, lo, hi):
+    for i in range(lo, hi):
+        x = pts[i, 0]
+        y = pts[i, 1]
+        z = pts[i, 2]
+        g, cx, cy, cz, feat, d2 = _pk.nearest_facet(p, x, y, z)
+        nx, ny, nz = _pk._pseudo_normal(p, g, feat)
+        if d2 == 0.0 or (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0:
+            continue  # outside the body the field stays the direct sum, whatever the rule would say
+        f = _pk.face_under(p, x, y, z)
+        if f >= 0:
+            _pk.add_continuation(p, f, pts[i, 0], pts[i, 1], pts[i, 2], data[i])
+            flags[i] = 1
