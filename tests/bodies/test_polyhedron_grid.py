@@ -249,7 +249,7 @@ def test_term_jets_sum_to_the_full_field_and_match_finite_differences(body):
     # term by term derivatives are not the Werner-Scheeres sums, but over the closed mesh they agree
     np.testing.assert_allclose(out, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
     sub_f = faces[:7]
-    sub_e = edges[:11]
+    sub_e = np.unique(p.face_edges[sub_f])  # a cell's near edges are its near faces' edges
 
     def jet(y):
         pk.terms_jet(p, sub_f, sub_e, *y, out, s)
@@ -269,8 +269,10 @@ def test_term_jets_sum_to_the_full_field_and_match_finite_differences(body):
         pk.face_jet8(p, f, *x, o8)
     np.testing.assert_allclose(o8, j0[SLOTS], rtol=1e-11, atol=1e-14)
     # and near_terms (run time) the same potential and gradient
-    q = p._replace(cell_face_ptr=np.array([0, len(sub_f)]), cell_faces=sub_f.astype(np.int32),
-                   cell_edge_ptr=np.array([0, len(sub_e)]), cell_edges=sub_e.astype(np.int32))
+    face_ptr, edge_ptr = np.array([0, len(sub_f)]), np.array([0, len(sub_e)])
+    owns = pk.face_edge_owners(face_ptr, sub_f.astype(np.int32), edge_ptr, p.face_edges, len(p.edges))
+    q = p._replace(cell_face_ptr=face_ptr, cell_faces=sub_f.astype(np.int32), cell_edge_ptr=edge_ptr,
+                   cell_edges=sub_e.astype(np.int32), cell_face_owns=owns)
     np.testing.assert_allclose(pk.near_terms(q, 0, *x), j0[:4], rtol=1e-12)
 
 
@@ -394,3 +396,28 @@ def test_exact_near_terms_continue_the_exterior_field_below_a_facet(body, gridde
         checked += 1
     assert checked >= 5
 
+
+
+def test_near_terms_sum_each_near_face_and_edge_once(body, gridded):
+    """The near terms of a cell, summed face by face with each edge's term added by one face that has it, are
+    the cell's faces' and edges' terms taken one by one (face_jet8 / edge_jet8), above the surface."""
+    p = gridded.kernel_model().poly
+    pts = sample_flight_points(body, 300, 20.0, 0.0, seed=5)
+    checked = 0
+    for x in pts:
+        cell = pk.grid_cell(p, *x)[0]
+        lo, hi = p.cell_edge_ptr[cell], p.cell_edge_ptr[cell + 1]
+        if cell < 0 or lo == hi:
+            continue
+        faces = p.cell_faces[p.cell_face_ptr[cell]:p.cell_face_ptr[cell + 1]]
+        owns = p.cell_face_owns[p.cell_face_ptr[cell]:p.cell_face_ptr[cell + 1]]
+        owned = [p.face_edges[f, k] for f, o in zip(faces, owns) for k in range(3) if o >> k & 1]
+        assert sorted(owned) == sorted(p.cell_edges[lo:hi])  # every near edge, once
+        jets = np.zeros(8)
+        for f in faces:
+            pk.face_jet8(p, f, *x, jets)
+        for e in p.cell_edges[lo:hi]:
+            pk.edge_jet8(p, e, *x, jets)
+        np.testing.assert_allclose(pk.near_terms(p, cell, *x), jets[:4], rtol=1e-10, atol=1e-12 * abs(jets[0]))
+        checked += 1
+    assert checked > 100

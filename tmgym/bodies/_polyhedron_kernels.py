@@ -71,6 +71,7 @@ class PolyhedronArrays(NamedTuple):
     cell_face_reach: np.ndarray  # (M,) lower bound of the distance (m) from any point of the cell to the face
     cell_edge_ptr: np.ndarray  # (Nc + 1,) int64 CSR of the edges summed exactly in the cell (exact near terms)
     cell_edges: np.ndarray  # (Me,) int32; near faces are then the cell's faces
+    cell_face_owns: np.ndarray  # (M,) int8: bit k set if side k of that face carries its edge's term in the cell
     cell_sign: np.ndarray  # (Nc,) int8: +1 wholly outside, -1 wholly inside, 0 straddling the surface
     sd_cap: float  # with the grid on, the surface function is the signed distance clamped to +-sd_cap
     grid_bound: float  # bounding radius of the mesh (m), for the quick far-away answer
@@ -89,7 +90,7 @@ def empty_polyhedron_arrays() -> PolyhedronArrays:
         grid_on=0, grid_origin=f((0, 3)), grid_h=f(0), grid_dims=f((0, 3), i64), grid_cell_offset=f(0, i64),
         grid_cell_slot=f(0, i32), cell_corners=f((0, 8), i32), node_data=f((0, 8), np.float32),
         cell_face_ptr=f(1, i64), cell_faces=f(0, i32), cell_face_reach=f(0),
-        cell_edge_ptr=f(1, i64), cell_edges=f(0, i32),
+        cell_edge_ptr=f(1, i64), cell_edges=f(0, i32), cell_face_owns=f(0, np.int8),
         cell_sign=f(0, np.int8), sd_cap=0.0, grid_bound=0.0,
     )
 
@@ -938,36 +939,6 @@ def near_terms(p, cell: int, x: float, y: float, z: float):
     gx = 0.0
     gy = 0.0
     gz = 0.0
-    ed = p.edge_dyads
-    for m in range(p.cell_edge_ptr[cell], p.cell_edge_ptr[cell + 1]):
-        e = p.cell_edges[m]
-        i = p.edges[e, 0]
-        j = p.edges[e, 1]
-        rx = vt[i, 0] - x
-        ry = vt[i, 1] - y
-        rz = vt[i, 2] - z
-        sx = vt[j, 0] - x
-        sy = vt[j, 1] - y
-        sz = vt[j, 2] - z
-        ri = math.sqrt(rx * rx + ry * ry + rz * rz)
-        rj = math.sqrt(sx * sx + sy * sy + sz * sz)
-        le = p.edge_lengths[e]
-        L = _edge_log(ri, rj, le)
-        ex = ed[e, 0] * rx + ed[e, 3] * ry + ed[e, 4] * rz
-        ey = ed[e, 3] * rx + ed[e, 1] * ry + ed[e, 5] * rz
-        ez = ed[e, 4] * rx + ed[e, 5] * ry + ed[e, 2] * rz
-        q = rx * ex + ry * ey + rz * ez
-        u += 0.5 * q * L
-        gx -= ex * L
-        gy -= ey * L
-        gz -= ez * L
-        s = ri + rj
-        den = s * s - le * le
-        if den > 1e-300 and ri > 0.0 and rj > 0.0:
-            c = q * le / den  # 1/2 q * 2 le / den
-            gx += c * (rx / ri + sx / rj)
-            gy += c * (ry / ri + sy / rj)
-            gz += c * (rz / ri + sz / rj)
     w_under = UNDER_SOLID_ANGLE
     d_under = 0.0
     f_under = -1
@@ -1008,6 +979,27 @@ def near_terms(p, cell: int, x: float, y: float, z: float):
         gx -= hd * (x1 + x2 + x3)
         gy -= hd * (y1 + y2 + y3)
         gz -= hd * (z1 + z2 + z3)
+        # Each near edge is a side of a near face: its term is added once, by the face that owns it here,
+        # from the vertex offsets already at hand.
+        own = p.cell_face_owns[m]
+        if own & 1:
+            du, ex, ey, ez = _edge_term(p, p.face_edges[f, 0], ax, ay, az, ra, bx, by, bz, rb)
+            u += du
+            gx += ex
+            gy += ey
+            gz += ez
+        if own & 2:
+            du, ex, ey, ez = _edge_term(p, p.face_edges[f, 1], bx, by, bz, rb, cx, cy, cz, rc)
+            u += du
+            gx += ex
+            gy += ey
+            gz += ez
+        if own & 4:
+            du, ex, ey, ez = _edge_term(p, p.face_edges[f, 2], cx, cy, cz, rc, ax, ay, az, ra)
+            u += du
+            gx += ex
+            gy += ey
+            gz += ez
     if f_under >= 0:  # just below face f_under: the exterior field continued through it (w_f -> w_f - 4 pi)
         k = 4.0 * math.pi
         u += 0.5 * k * d_under * d_under
@@ -1015,6 +1007,49 @@ def near_terms(p, cell: int, x: float, y: float, z: float):
         gy -= k * d_under * p.face_normals[f_under, 1]
         gz -= k * d_under * p.face_normals[f_under, 2]
     return u, gx, gy, gz
+
+
+@njit(cache=True, inline="always")
+def _edge_term(p, e: int, rx, ry, rz, ri, sx, sy, sz, rj):
+    """Potential and gradient (per unit G rho) of edge e's term 1/2 q L_e, from the offsets of its two ends."""
+    le = p.edge_lengths[e]
+    L = _edge_log(ri, rj, le)
+    ed = p.edge_dyads
+    ex = ed[e, 0] * rx + ed[e, 3] * ry + ed[e, 4] * rz
+    ey = ed[e, 3] * rx + ed[e, 1] * ry + ed[e, 5] * rz
+    ez = ed[e, 4] * rx + ed[e, 5] * ry + ed[e, 2] * rz
+    q = rx * ex + ry * ey + rz * ez
+    gx = -ex * L
+    gy = -ey * L
+    gz = -ez * L
+    s = ri + rj
+    den = s * s - le * le
+    if den > 1e-300 and ri > 0.0 and rj > 0.0:
+        c = q * le / den  # 1/2 q * 2 le / den
+        gx += c * (rx / ri + sx / rj)
+        gy += c * (ry / ri + sy / rj)
+        gz += c * (rz / ri + sz / rj)
+    return 0.5 * q * L, gx, gy, gz
+
+
+@njit(cache=True)
+def face_edge_owners(face_ptr, cell_faces, edge_ptr, face_edges, n_edges: int) -> np.ndarray:
+    """``cell_face_owns``: in each cell with near terms, the first face in its list with a given edge owns it."""
+    own = np.zeros(cell_faces.shape[0], dtype=np.int8)
+    stamp = np.full(n_edges, -1, dtype=np.int64)
+    for cell in range(face_ptr.shape[0] - 1):
+        if edge_ptr[cell + 1] == edge_ptr[cell]:
+            continue
+        for m in range(face_ptr[cell], face_ptr[cell + 1]):
+            f = cell_faces[m]
+            bits = 0
+            for k in range(3):
+                e = face_edges[f, k]
+                if stamp[e] != cell:
+                    stamp[e] = cell
+                    bits |= 1 << k
+            own[m] = bits
+    return own
 
 
 @njit(cache=True, inline="always")

@@ -159,7 +159,10 @@ class FieldGrid:
         """``poly`` with this field switched on."""
         arrays = {k: v for k, v in self.arrays.items() if k != "sd_cap"}
         bound = float(np.linalg.norm(poly.vertices, axis=1).max())
-        return poly._replace(grid_on=1, sd_cap=float(self.arrays["sd_cap"]), grid_bound=bound, **arrays)
+        owns = _pk.face_edge_owners(arrays["cell_face_ptr"], arrays["cell_faces"], arrays["cell_edge_ptr"],
+                                    poly.face_edges, poly.edges.shape[0])
+        return poly._replace(grid_on=1, sd_cap=float(self.arrays["sd_cap"]), grid_bound=bound, cell_face_owns=owns,
+                             **arrays)
 
     @property
     def n_cells(self) -> int:
