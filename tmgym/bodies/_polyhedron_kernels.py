@@ -922,7 +922,7 @@ def hermite_eval(p, cell: int, h: float, u: float, v: float, w: float):
     return val, gx / h, gy / h, gz / h
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def near_terms(p, cell: int, x: float, y: float, z: float):
     """Potential and its exact gradient (per unit G rho) of the cell's near edges and faces, term by term.
 
@@ -1126,7 +1126,7 @@ def _closest_in_cell(p, cell, x, y, z):
                            p.face_spheres, p.faces, p.vertices, p.face_normals, p.sd_cap, x, y, z)
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _closest_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals, cap, x, y, z):
     """The search of :func:`_closest_in_cell` over list entries start..stop-1, on plain arrays (measured a
     little faster in the engine than the same search taking the whole PolyhedronArrays).
@@ -1221,7 +1221,7 @@ def polyhedron_surface_function(p, x: float, y: float, z: float) -> float:
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)
 def _signed_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals, vertex_pseudo, edge_pseudo,
                    face_edges, cap, sgn, x, y, z) -> float:
     """Signed distance from a cell's list (see :func:`_closest_listed`); cap * sgn when no face is within the

@@ -64,7 +64,7 @@ def derivative_on(model, piece: int, y: np.ndarray, out: np.ndarray) -> None:
     _derivative(model, piece, y, out)
 
 
-@njit(cache=True, nogil=True)
+@njit(cache=True, nogil=True, _nrt=False)
 def dopri5_step(model, piece: int, y0: np.ndarray, f0: np.ndarray, h: float, k: np.ndarray, tmp: np.ndarray,
                 y1: np.ndarray, f1: np.ndarray, rtol: float, atol: float) -> float:
     """One step of size h from (y0, f0): writes y1 and f1 = f(y1), returns the scaled error norm.
