@@ -120,6 +120,24 @@ def _solid_angle(ax, ay, az, ra, bx, by, bz, rb, cx, cy, cz, rc) -> float:
 
 
 @njit(cache=True, inline="always")
+def _face_offsets(p, f: int, x: float, y: float, z: float):
+    """The three vertices of face f less the point (a, b, c as 9 numbers)."""
+    vt = p.vertices
+    a = p.faces[f, 0]
+    b = p.faces[f, 1]
+    c = p.faces[f, 2]
+    return (vt[a, 0] - x, vt[a, 1] - y, vt[a, 2] - z, vt[b, 0] - x, vt[b, 1] - y, vt[b, 2] - z,
+            vt[c, 0] - x, vt[c, 1] - y, vt[c, 2] - z)
+
+
+@njit(cache=True, inline="always")
+def _face_solid_angle(p, f: int, x: float, y: float, z: float) -> float:
+    ax, ay, az, bx, by, bz, cx, cy, cz = _face_offsets(p, f, x, y, z)
+    return _solid_angle(ax, ay, az, math.sqrt(ax * ax + ay * ay + az * az), bx, by, bz,
+                        math.sqrt(bx * bx + by * by + bz * bz), cx, cy, cz, math.sqrt(cx * cx + cy * cy + cz * cz))
+
+
+@njit(cache=True, inline="always")
 def _vertex_offsets(p, x, y, z):
     return _offsets(p.vertices, x, y, z)
 
@@ -1413,19 +1431,10 @@ def _cross_unit(j, w, i) -> float:
 @njit(cache=True)
 def _face_jet(p, f, x, y, z, out, s):
     """Adds the jet of face term -1/2 (n.r)^2 w_f (per unit G rho) to out[0:20]."""
-    vt = p.vertices
     a = p.faces[f, 0]
     b = p.faces[f, 1]
     c = p.faces[f, 2]
-    ax = vt[a, 0] - x
-    ay = vt[a, 1] - y
-    az = vt[a, 2] - z
-    bx = vt[b, 0] - x
-    by = vt[b, 1] - y
-    bz = vt[b, 2] - z
-    cx = vt[c, 0] - x
-    cy = vt[c, 1] - y
-    cz = vt[c, 2] - z
+    ax, ay, az, bx, by, bz, cx, cy, cz = _face_offsets(p, f, x, y, z)
     w = _solid_angle(ax, ay, az, math.sqrt(ax * ax + ay * ay + az * az), bx, by, bz,
                      math.sqrt(bx * bx + by * by + bz * bz), cx, cy, cz, math.sqrt(cx * cx + cy * cy + cz * cz))
     w1 = s.w1
@@ -1766,24 +1775,10 @@ def face_under(p, x: float, y: float, z: float) -> int:
     """The face that fills the largest solid angle of the view from the point, if above UNDER_SOLID_ANGLE; else -1.
 
     The rule :func:`near_terms` applies to its cell's faces (the face it finds is always among them)."""
-    vt = p.vertices
     best = UNDER_SOLID_ANGLE
     under = -1
     for f in range(p.faces.shape[0]):
-        a = p.faces[f, 0]
-        b = p.faces[f, 1]
-        c = p.faces[f, 2]
-        ax = vt[a, 0] - x
-        ay = vt[a, 1] - y
-        az = vt[a, 2] - z
-        bx = vt[b, 0] - x
-        by = vt[b, 1] - y
-        bz = vt[b, 2] - z
-        cx = vt[c, 0] - x
-        cy = vt[c, 1] - y
-        cz = vt[c, 2] - z
-        w = _solid_angle(ax, ay, az, math.sqrt(ax * ax + ay * ay + az * az), bx, by, bz,
-                         math.sqrt(bx * bx + by * by + bz * bz), cx, cy, cz, math.sqrt(cx * cx + cy * cy + cz * cz))
+        w = _face_solid_angle(p, f, x, y, z)
         if w > best:
             best = w
             under = f

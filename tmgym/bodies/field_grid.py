@@ -457,8 +457,8 @@ def exterior_field(body: "Polyhedron", points: np.ndarray,
     p = body.arrays._replace(g_rho=1.0)
     data = _full_at(p, pts)
     flags = np.zeros(len(pts), dtype=np.int8)
-    fill = _continue_fill if through == "nearest" else _continue_under_fill
-    run_chunked(lambda lo, hi: fill(p, pts, data, flags, lo, hi), len(pts), chunk=1024)
+    under = through == "under"
+    run_chunked(lambda lo, hi: _continue_fill(p, pts, data, flags, lo, hi, under), len(pts), chunk=1024)
     k = body.arrays.g_rho
     return k * data[:, 0], k * np.ascontiguousarray(data[:, 1:4]), flags.astype(bool)
 
@@ -673,7 +673,9 @@ def _continue_inside(p, nodes: np.ndarray, data: np.ndarray) -> int:
 
 
 @njit(cache=True, nogil=True)
-def _continue_fill(p, nodes, data, flags, lo, hi):
+def _continue_fill(p, nodes, data, flags, lo, hi, under=False):
+    """Continue the exterior field at the nodes inside the body, through the nearest facet or (``under``) the
+    facet the node lies just below (none if no facet fills more than UNDER_SOLID_ANGLE of the view)."""
     for i in range(lo, hi):
         x = nodes[i, 0]
         y = nodes[i, 1]
@@ -681,22 +683,10 @@ def _continue_fill(p, nodes, data, flags, lo, hi):
         f, cx, cy, cz, feat, d2 = _pk.nearest_facet(p, x, y, z)
         nx, ny, nz = _pk._pseudo_normal(p, f, feat)
         if d2 == 0.0 or (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0:
-            continue
+            continue  # outside the body the field stays the direct sum
+        if under:
+            f = _pk.face_under(p, x, y, z)
+            if f < 0:
+                continue
         _pk.add_continuation(p, f, x, y, z, data[i])
         flags[i] = 1
-
-
-@njit(cache=True, nogil=True)
-def _continue_under_fill(p, pts, data, flags, lo, hi):
-    for i in range(lo, hi):
-        x = pts[i, 0]
-        y = pts[i, 1]
-        z = pts[i, 2]
-        g, cx, cy, cz, feat, d2 = _pk.nearest_facet(p, x, y, z)
-        nx, ny, nz = _pk._pseudo_normal(p, g, feat)
-        if d2 == 0.0 or (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0:
-            continue  # outside the body the field stays the direct sum, whatever the rule would say
-        f = _pk.face_under(p, x, y, z)
-        if f >= 0:
-            _pk.add_continuation(p, f, pts[i, 0], pts[i, 1], pts[i, 2], data[i])
-            flags[i] = 1

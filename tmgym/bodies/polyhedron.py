@@ -176,7 +176,12 @@ class Polyhedron(Body):
         return cls(np.asarray(mesh.vertices), np.asarray(mesh.faces), **kwargs)
 
     def with_field(self, field: FieldKind, **grid) -> "Polyhedron":
-        """The same body (mesh, density, spin) with another gravity evaluation: "direct" or "grid"."""
+        """The same body (mesh, density, spin) with another gravity evaluation: "direct" or "grid".
+
+        "direct" is the exact sum everywhere, inside the body too. "grid" (options: ``FieldGridSpec``) is the
+        precomputed field: outside within its measured error; just below the surface it stands for the exterior
+        field continued through the facet above, which is what an integrator's trial stages there need.
+        """
         new = object.__new__(type(self))
         new.__dict__.update({k: val for k, val in self.__dict__.items() if k != "_kernel_model"})
         if field not in ("direct", "grid"):
