@@ -329,6 +329,14 @@ def test_smooth_field_is_continuous_across_cells_and_within_its_error(body, smoo
     assert checked > 100
 
 
+def normal_derivative_jump(field, c, n, d):
+    """d(g.n)/dn just outside minus just inside the facet plane through c (one-sided differences, step d)."""
+    def one_sided(side):
+        a, b = c + side * d * n, c + side * 2 * d * n
+        return side * (field(b) @ n - field(a) @ n) / d
+    return one_sided(1) - one_sided(-1)
+
+
 def test_exterior_continuation_removes_the_jump_of_the_hessian(body):
     """Across a facet the true field's d(g.n)/dn jumps by 4 pi G rho; the continued exterior field does not."""
     f = 17
@@ -336,15 +344,11 @@ def test_exterior_continuation_removes_the_jump_of_the_hessian(body):
     c = body.vertices[body.faces[f]].mean(axis=0)
     d = 0.02
 
-    def dgn(field, side):  # one-sided derivative of g.n along n at the facet centre
-        a, b = c + side * d * n, c + side * 2 * d * n
-        return side * (field(b) @ n - field(a) @ n) / d
-
     direct = lambda x: body.direct_field(x)[1]  # noqa: E731
     cont = lambda x: exterior_field(body, x[None])[1][0]  # noqa: E731
     k = 4 * np.pi * body.arrays.g_rho
-    assert abs((dgn(direct, 1) - dgn(direct, -1)) - k) < 0.02 * k
-    assert abs(dgn(cont, 1) - dgn(cont, -1)) < 0.02 * k
+    assert abs(normal_derivative_jump(direct, c, n, d) - k) < 0.02 * k
+    assert abs(normal_derivative_jump(cont, c, n, d)) < 0.02 * k
     u_in, _, inside = exterior_field(body, (c - d * n)[None])
     assert inside[0] and u_in[0] > body.direct_field(c - d * n)[0]  # U_in + 2 pi G rho d^2
 
@@ -381,12 +385,8 @@ def test_exact_near_terms_continue_the_exterior_field_below_a_facet(body, gridde
         grid = lambda x: np.array(pk.grid_field_on(p, piece, *x)[2:])  # noqa: E731 - one cell's formula
         direct = lambda x: body.direct_field(x)[1]  # noqa: E731
 
-        def dgn(field, side):  # one-sided derivative of g.n along n at the facet centre
-            a, b = c + side * d * n, c + side * 2 * d * n
-            return side * (field(b) @ n - field(a) @ n) / d
-
-        assert abs((dgn(direct, 1) - dgn(direct, -1)) - k) < 0.02 * k
-        assert abs(dgn(grid, 1) - dgn(grid, -1)) < 0.02 * k
+        assert abs(normal_derivative_jump(direct, c, n, d) - k) < 0.02 * k
+        assert abs(normal_derivative_jump(grid, c, n, d)) < 0.02 * k
         below = c - 0.5 * n
         _, g_cont, continued = exterior_field(body, below[None], through="under")
         assert continued[0]

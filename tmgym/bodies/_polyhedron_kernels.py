@@ -1001,30 +1001,26 @@ def near_terms(p, cell: int, x: float, y: float, z: float):
         # from the vertex offsets already at hand.
         own = p.cell_face_owns[m]
         if own & 1:
-            du, ex, ey, ez = _edge_term(p, p.face_edges[f, 0], ax, ay, az, ra, bx, by, bz, rb)
-            u += du
-            gx += ex
-            gy += ey
-            gz += ez
+            u, gx, gy, gz = _add_edge_term(p, p.face_edges[f, 0], u, gx, gy, gz, ax, ay, az, ra, bx, by, bz, rb)
         if own & 2:
-            du, ex, ey, ez = _edge_term(p, p.face_edges[f, 1], bx, by, bz, rb, cx, cy, cz, rc)
-            u += du
-            gx += ex
-            gy += ey
-            gz += ez
+            u, gx, gy, gz = _add_edge_term(p, p.face_edges[f, 1], u, gx, gy, gz, bx, by, bz, rb, cx, cy, cz, rc)
         if own & 4:
-            du, ex, ey, ez = _edge_term(p, p.face_edges[f, 2], cx, cy, cz, rc, ax, ay, az, ra)
-            u += du
-            gx += ex
-            gy += ey
-            gz += ez
+            u, gx, gy, gz = _add_edge_term(p, p.face_edges[f, 2], u, gx, gy, gz, cx, cy, cz, rc, ax, ay, az, ra)
     if f_under >= 0:  # just below face f_under: the exterior field continued through it (w_f -> w_f - 4 pi)
-        k = 4.0 * math.pi
-        u += 0.5 * k * d_under * d_under
-        gx -= k * d_under * p.face_normals[f_under, 0]
-        gy -= k * d_under * p.face_normals[f_under, 1]
-        gz -= k * d_under * p.face_normals[f_under, 2]
+        du, ex, ey, ez = _continuation(p, f_under, -d_under)
+        u += du
+        gx += ex
+        gy += ey
+        gz += ez
     return u, gx, gy, gz
+
+
+@njit(cache=True, inline="always")
+def _add_edge_term(p, e: int, u, gx, gy, gz, rx, ry, rz, ri, sx, sy, sz, rj):
+    """(u, gx, gy, gz) plus the potential and gradient (per unit G rho) of edge e's term 1/2 q L_e, from the
+    offsets of its two ends."""
+    du, ex, ey, ez = _edge_term(p, e, rx, ry, rz, ri, sx, sy, sz, rj)
+    return u + du, gx + ex, gy + ey, gz + ez
 
 
 @njit(cache=True, inline="always")
@@ -1434,9 +1430,7 @@ def _face_jet(p, f, x, y, z, out, s):
     a = p.faces[f, 0]
     b = p.faces[f, 1]
     c = p.faces[f, 2]
-    ax, ay, az, bx, by, bz, cx, cy, cz = _face_offsets(p, f, x, y, z)
-    w = _solid_angle(ax, ay, az, math.sqrt(ax * ax + ay * ay + az * az), bx, by, bz,
-                     math.sqrt(bx * bx + by * by + bz * bz), cx, cy, cz, math.sqrt(cx * cx + cy * cy + cz * cz))
+    w = _face_solid_angle(p, f, x, y, z)
     w1 = s.w1
     w2 = s.w2
     w3 = s.w3
@@ -1785,6 +1779,15 @@ def face_under(p, x: float, y: float, z: float) -> int:
     return under
 
 
+@njit(cache=True, inline="always")
+def _continuation(p, f: int, height: float):
+    """Potential and gradient (per unit G rho) that continue the exterior field through face f at ``height``
+    above its plane (< 0 below): 2 pi height^2 and 4 pi height n_f."""
+    k = 4.0 * math.pi
+    return (0.5 * k * height * height, k * height * p.face_normals[f, 0], k * height * p.face_normals[f, 1],
+            k * height * p.face_normals[f, 2])
+
+
 @njit(cache=True)
 def add_continuation(p, f: int, x: float, y: float, z: float, out: np.ndarray) -> None:
     """Turn the interior node data ``out`` (as full_field8, per unit G rho) at a point below face f into the
@@ -1796,12 +1799,12 @@ def add_continuation(p, f: int, x: float, y: float, z: float, out: np.ndarray) -
     nx = p.face_normals[f, 0]
     ny = p.face_normals[f, 1]
     nz = p.face_normals[f, 2]
-    d = nx * x + ny * y + nz * z - p.face_offsets[f]
+    du, gx, gy, gz = _continuation(p, f, nx * x + ny * y + nz * z - p.face_offsets[f])
     k = 4.0 * math.pi
-    out[0] += 0.5 * k * d * d
-    out[1] += k * d * nx
-    out[2] += k * d * ny
-    out[3] += k * d * nz
+    out[0] += du
+    out[1] += gx
+    out[2] += gy
+    out[3] += gz
     out[4] += k * nx * ny
     out[5] += k * nx * nz
     out[6] += k * ny * nz
