@@ -94,24 +94,32 @@ def _releases(body, n_sites: int, e: float, height: float):
 
 def bench_trajectories(bodies: dict, n_sites: int, repeats: int, e: float = 0.1, height: float = 100.0,
                        **tolerances) -> dict:
-    """Single ``simulate`` calls per site; ``tolerances`` (rtol, atol) go to the simulator."""
+    """Single ``simulate`` calls per site; ``tolerances`` (rtol, atol) go to the simulator.
+
+    The bodies take turns round after round (a round: every body, every site once), so that all of them see the
+    same machine load. Per body: the median over sites of the median over rounds, and each round's median over
+    sites (``round_s``), from which ratios per round show the spread.
+    """
     from tmgym.sim import simulate
 
-    out = {}
+    out, releases = {}, {}
     for name, body in bodies.items():
         _, _, p0, v0 = _releases(body, n_sites, e, height)
-        simulate(body, p0[0], v0[0], restitution=e, **tolerances)  # compile
-        per = []
-        status = []
-        steps = []
-        for i in range(len(p0)):
-            m, _ = _median_time(lambda: simulate(body, p0[i], v0[i], restitution=e, **tolerances), repeats)
-            per.append(m)
-            r = simulate(body, p0[i], v0[i], restitution=e, **tolerances)
-            status.append(r.status)
-            steps.append(r.n_steps)
-        out[name] = {"median_s": statistics.median(per), "per_site": per, "steps": statistics.median(steps),
-                     "settled": sum(s == "settled" for s in status), "n": len(per)}
+        releases[name] = (p0, v0)
+        runs = [simulate(body, p0[i], v0[i], restitution=e, **tolerances) for i in range(len(p0))]  # compiles too
+        out[name] = {"steps": statistics.median(r.n_steps for r in runs), "n": len(runs),
+                     "settled": sum(r.status == "settled" for r in runs)}
+    times = {name: np.empty((repeats, len(releases[name][0]))) for name in bodies}
+    for rep in range(repeats):
+        for name, body in bodies.items():
+            p0, v0 = releases[name]
+            for i in range(len(p0)):
+                t = time.perf_counter()
+                simulate(body, p0[i], v0[i], restitution=e, **tolerances)
+                times[name][rep, i] = time.perf_counter() - t
+    for name, t in times.items():
+        out[name].update(median_s=float(np.median(np.median(t, axis=0))), per_site=np.median(t, axis=0).tolist(),
+                         round_s=np.median(t, axis=1).tolist())
     return out
 
 
@@ -222,12 +230,17 @@ def _print_trajectories(castalia, fielded: dict, args) -> None:
     tr_direct = bench_trajectories({"Castalia, direct": castalia}, max(2, args.sites // 6), 1, **tol)
     tr.update(tr_direct)
     base = tr["nominal ellipsoid"]["median_s"]
+    base_rounds = np.array(tr["nominal ellipsoid"]["round_s"])
     print(f"\n### One trajectory, e = 0.1, released 100 m above a site at eq. (11) speed (single call, median over "
-          f"sites of the median of {args.repeats} repeats; tolerances {tol or 'default'})\n")
-    print("| body | sites | settled | steps (median) | median ms | ratio to ellipsoid |\n|---|---:|---:|---:|---:|---:|")
+          f"sites of the median of {args.repeats} interleaved rounds; tolerances {tol or 'default'})\n")
+    print("| body | sites | settled | steps (median) | median ms | ratio to ellipsoid | ratio per round (min-max) |\n"
+          "|---|---:|---:|---:|---:|---:|---:|")
     for name, r in tr.items():
-        print(f"| {name} | {r['n']} | {r['settled']} | {r['steps']:.0f} | {r['median_s'] * 1e3:.2f} | "
-              f"{r['median_s'] / base:.1f} |", flush=True)
+        rounds = np.array(r["round_s"])
+        spread = (f"{(rounds / base_rounds).min():.2f}-{(rounds / base_rounds).max():.2f}"
+                  if len(rounds) == len(base_rounds) else "-")
+        print(f"| {name} | {r['n']} | {r['settled']} | {r['steps']:.0f} | {r['median_s'] * 1e3:.3f} | "
+              f"{r['median_s'] / base:.2f} | {spread} |", flush=True)
 
 
 if __name__ == "__main__":

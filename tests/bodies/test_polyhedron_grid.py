@@ -2,12 +2,13 @@
 
 import numpy as np
 import pytest
+from numba import njit
 
 from tmgym.bodies import FieldGridSpec, embedded_irregular
 from tmgym.bodies import _polyhedron_kernels as pk
 from tmgym.bodies.field_grid import (cache_dir, cache_key, exterior_field, load_or_build, measure_error, plan_levels,
                                      sample_flight_points)
-from tmgym.bodies.kernel import PolyhedronModel, surface_function_many, surface_normal_many
+from tmgym.bodies.kernel import PolyhedronModel, gravity_on, surface_function_many, surface_normal_many
 
 # A coarse grid on the shipped body keeps the build to seconds; the default resolution is measured in
 # scripts/bench_polyhedron.py and docs/benchmarks.md.
@@ -249,7 +250,7 @@ def test_term_jets_sum_to_the_full_field_and_match_finite_differences(body):
     # term by term derivatives are not the Werner-Scheeres sums, but over the closed mesh they agree
     np.testing.assert_allclose(out, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
     sub_f = faces[:7]
-    sub_e = np.unique(p.face_edges[sub_f])  # a cell's near edges are its near faces' edges
+    sub_e = np.unique(p.face_edges[sub_f])[::2]  # a cell's near edges: some of its near faces' edges
 
     def jet(y):
         pk.terms_jet(p, sub_f, sub_e, *y, out, s)
@@ -270,7 +271,10 @@ def test_term_jets_sum_to_the_full_field_and_match_finite_differences(body):
     np.testing.assert_allclose(o8, j0[SLOTS], rtol=1e-11, atol=1e-14)
     # and near_terms (run time) the same potential and gradient
     face_ptr, edge_ptr = np.array([0, len(sub_f)]), np.array([0, len(sub_e)])
-    owns = pk.face_edge_owners(face_ptr, sub_f.astype(np.int32), edge_ptr, p.face_edges, len(p.edges))
+    owns = pk.face_edge_owners(face_ptr, sub_f.astype(np.int32), edge_ptr, sub_e.astype(np.int32), p.face_edges,
+                               len(p.edges))
+    owned = [p.face_edges[f, k] for f, bits in zip(sub_f, owns) for k in range(3) if bits >> k & 1]
+    assert sorted(owned) == sorted(sub_e)  # each listed edge added once, and no other
     q = p._replace(cell_face_ptr=face_ptr, cell_faces=sub_f.astype(np.int32), cell_edge_ptr=edge_ptr,
                    cell_edges=sub_e.astype(np.int32), cell_face_owns=owns)
     np.testing.assert_allclose(pk.near_terms(q, 0, *x), j0[:4], rtol=1e-12)
@@ -353,6 +357,34 @@ def test_exterior_continuation_removes_the_jump_of_the_hessian(body):
     assert inside[0] and u_in[0] > body.direct_field(c - d * n)[0]  # U_in + 2 pi G rho d^2
 
 
+@njit
+def _gravity_on_piece(model, piece, x, y, z):
+    return gravity_on(model, piece, x, y, z)
+
+
+def test_direct_sum_on_a_piece_continues_the_exterior_field_below_a_facet(body):
+    """The direct sum as the integrator takes it (on a piece) is the exterior field continued through the facet
+    just above a point: no jump of d(g.n)/dn across the facet, and below it exterior_field(through="under").
+    Outside, and as the body's acceleration (piece -1), it is the true field, inside the body too."""
+    model = body.kernel_model()
+    k = 4 * np.pi * body.arrays.g_rho
+    on_piece = lambda x: np.array(_gravity_on_piece(model, 0, *x))  # noqa: E731
+    true = lambda x: np.array(_gravity_on_piece(model, -1, *x))  # noqa: E731
+    d = 0.02
+    for f in range(0, len(body.faces), 97):
+        n = body.arrays.face_normals[f]
+        c = body.vertices[body.faces[f]].mean(axis=0)
+        assert abs(normal_derivative_jump(true, c, n, d) - k) < 0.02 * k
+        assert abs(normal_derivative_jump(on_piece, c, n, d)) < 0.02 * k
+        below, above = c - 0.5 * n, c + 0.5 * n
+        _, g_cont, continued = exterior_field(body, below[None], through="under")
+        assert continued[0]
+        np.testing.assert_allclose(on_piece(below), g_cont[0], rtol=1e-12, atol=1e-12 * np.linalg.norm(g_cont[0]))
+        np.testing.assert_allclose(true(below), body.direct_field(below)[1], rtol=1e-12)
+        np.testing.assert_allclose(on_piece(below) - true(below), -0.5 * k * n, rtol=1e-9)  # 4 pi G rho height n
+        np.testing.assert_allclose(on_piece(above), body.direct_field(above)[1], rtol=1e-12)
+
+
 def test_face_under_finds_the_facet_just_above_a_point_and_nothing_outside(body):
     """Just below a facet's centre the facet fills nearly a hemisphere (solid angle ~2 pi); just above it, or deep
     inside, no facet fills more than pi."""
@@ -365,6 +397,64 @@ def test_face_under_finds_the_facet_just_above_a_point_and_nothing_outside(body)
         assert pk.face_under(p, *(c + 0.05 * n)) == -1
         hits += 1
     assert hits >= 3 and pk.face_under(p, 0.0, 0.0, 0.0) == -1
+
+
+def test_near_edges_are_those_within_the_near_radius(body, grid):
+    """A near cell sums exactly the edges of its near faces that pass within near_radius of its centre (at least
+    one); the near faces' farther edges are as smooth in the cell as the far faces' and are interpolated."""
+    a = grid.arrays
+    fp, ep = a["cell_face_ptr"], a["cell_edge_ptr"]
+    h0, origin, dims = a["grid_h"][0], a["grid_origin"][0], a["grid_dims"][0]
+    level0 = np.flatnonzero(a["grid_cell_slot"][: np.prod(dims)] >= 0)
+    dropped = 0
+    for flat in level0[:: max(1, len(level0) // 300)]:
+        c = a["grid_cell_slot"][flat]
+        if ep[c + 1] == ep[c]:
+            continue
+        centre = origin + h0 * (np.array([flat % dims[0], flat // dims[0] % dims[1], flat // (dims[0] * dims[1])]) + 0.5)
+        candidates = np.unique(body.arrays.face_edges[a["cell_faces"][fp[c]:fp[c + 1]]])
+        listed = a["cell_edges"][ep[c]:ep[c + 1]]
+        assert set(listed) <= set(candidates)
+        v = body.vertices[body.arrays.edges[candidates]]
+        seg = np.array([np.linalg.norm(q0 + np.clip((centre - q0) @ (q1 - q0) / ((q1 - q0) @ (q1 - q0)), 0, 1)
+                                       * (q1 - q0) - centre) for q0, q1 in v])
+        within = set(candidates[seg <= grid.spec.near_radius]) | {candidates[np.argmin(seg)]}
+        assert set(listed) == within
+        dropped += len(candidates) - len(listed)
+    assert dropped > 0
+
+
+def test_step_piece_ends_a_step_where_its_path_leaves_the_cell(body, gridded):
+    """grid_step_piece: the predicted path x + v t + a t^2 / 2 of the step it returns stays within STEP_MARGIN of
+    the returned cell and, when the step is cut, leaves it right at the end; the cell is at least as good a
+    choice as the point's own one."""
+    p = gridded.kernel_model().poly
+    rng = np.random.default_rng(7)
+    pts = sample_flight_points(body, 400, 60.0, 1.0, seed=11)
+    cut = 0
+    for x in pts:
+        v = rng.normal(scale=0.2, size=3)
+        a = rng.normal(scale=1e-4, size=3)
+        h = 120.0
+        piece, step = pk.grid_step_piece(p, -1, *x, *v, *a, h)
+        own = pk.grid_piece(p, *x)
+        if own < 0:
+            assert piece == -1 and step == h
+            continue
+        assert 0.0 < step <= h
+        assert step >= pk._piece_reach(p, own, *x, *v, *a, h) > 0.0
+        lev, ix, iy, iz = pk._piece_cell(p, piece)
+        hl = p.grid_h[lev]
+        lo = p.grid_origin[lev] + hl * (np.array([ix, iy, iz]) - pk.STEP_MARGIN)
+        hi = lo + hl * (1.0 + 2.0 * pk.STEP_MARGIN)
+        t = np.linspace(0.0, step, 41)[:, None]
+        path = x + v * t + 0.5 * a * t**2
+        assert np.all(path >= lo - 1e-9) and np.all(path <= hi + 1e-9)
+        if step < h:
+            end = path[-1]
+            assert np.min(np.abs(np.concatenate([end - lo, hi - end]))) < 1e-6 * hl
+            cut += 1
+    assert cut > 50
 
 
 def test_exact_near_terms_continue_the_exterior_field_below_a_facet(body, gridded):

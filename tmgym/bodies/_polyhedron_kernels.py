@@ -165,12 +165,18 @@ def direct_field(p, x: float, y: float, z: float):
     Returns (U, gx, gy, gz) in SI units.
     """
     return _direct_sum(p.vertices, p.faces, p.face_normals, p.face_offsets, p.edges, p.edge_lengths, p.edge_dyads,
-                       p.g_rho, x, y, z)
+                       p.g_rho, x, y, z, False)
 
 
 @njit(cache=True)
-def _direct_sum(vertices, faces, face_normals, face_offsets, edges, edge_lengths, edge_dyads, g_rho, x, y, z):
-    """:func:`direct_field` on plain arrays, so the inlined grid path around this rare fallback stays small."""
+def _direct_sum(vertices, faces, face_normals, face_offsets, edges, edge_lengths, edge_dyads, g_rho, x, y, z,
+                continued):
+    """:func:`direct_field` on plain arrays, so the inlined grid path around this rare fallback stays small.
+
+    ``continued``: just below a facet (the rule of :func:`face_under`) the exterior field continued through it,
+    U_in + 2 pi G rho d^2, as the precomputed field's near terms give there. An integrator's trial stages below
+    the surface need that: the true interior field's Hessian jumps by 4 pi G rho at the surface, and a step
+    straddling the jump is rejected until it is tiny."""
     rv = _offsets(vertices, x, y, z)
     u = 0.0
     gx = 0.0
@@ -192,12 +198,17 @@ def _direct_sum(vertices, faces, face_normals, face_offsets, edges, edge_lengths
         gy -= ey * L
         gz -= ez * L
     uf = 0.0
+    w_under = UNDER_SOLID_ANGLE
+    f_under = -1
     for f in range(faces.shape[0]):
         a = faces[f, 0]
         b = faces[f, 1]
         c = faces[f, 2]
         w = _solid_angle(rv[a, 0], rv[a, 1], rv[a, 2], rv[a, 3], rv[b, 0], rv[b, 1], rv[b, 2], rv[b, 3],
                          rv[c, 0], rv[c, 1], rv[c, 2], rv[c, 3])
+        if w > w_under:
+            w_under = w
+            f_under = f
         nx = face_normals[f, 0]
         ny = face_normals[f, 1]
         nz = face_normals[f, 2]
@@ -207,8 +218,18 @@ def _direct_sum(vertices, faces, face_normals, face_offsets, edges, edge_lengths
         gx += nx * dw
         gy += ny * dw
         gz += nz * dw
+    u = 0.5 * (u - uf)
+    if continued and f_under >= 0:
+        height = face_normals[f_under, 0] * x + face_normals[f_under, 1] * y + face_normals[f_under, 2] * z \
+            - face_offsets[f_under]
+        cu, cx, cy, cz = _continuation_terms(face_normals[f_under, 0], face_normals[f_under, 1],
+                                             face_normals[f_under, 2], height)
+        u += cu
+        gx += cx
+        gy += cy
+        gz += cz
     k = g_rho
-    return k * 0.5 * (u - uf), k * gx, k * gy, k * gz
+    return k * u, k * gx, k * gy, k * gz
 
 
 @njit(cache=True)
@@ -815,6 +836,9 @@ def grid_cell(p, x: float, y: float, z: float):
 
 #: how far (fraction of a cell) a step's stages may leave the cell they started in and still use its formula
 PIECE_MARGIN = 0.1
+#: how far (fraction of a cell) past its cell the predicted path of a step may end (grid_step_piece): within
+#: PIECE_MARGIN, with room for the stages' departure from that prediction
+STEP_MARGIN = 0.05
 
 #: A point sees the face it lies just below under a solid angle near 2 pi (a half-plane: 2 (pi - phi) at
 #: angle phi from it). Where the largest one exceeds pi the point is below that face, within 90 degrees of
@@ -835,6 +859,95 @@ def grid_piece(p, x: float, y: float, z: float) -> int:
 
 
 @njit(cache=True, inline="always")
+def _piece_cell(p, piece: int):
+    """(level, ix, iy, iz) of the cell with lattice index ``piece`` (from grid_piece)."""
+    lev = 0
+    while lev + 1 < p.grid_h.shape[0] and p.grid_cell_offset[lev + 1] <= piece:
+        lev += 1
+    flat = piece - p.grid_cell_offset[lev]
+    nx = p.grid_dims[lev, 0]
+    ny = p.grid_dims[lev, 1]
+    return lev, flat % nx, (flat // nx) % ny, flat // (nx * ny)
+
+
+@njit(cache=True, inline="always")
+def _axis_exit(q0: float, v: float, a: float, lo: float, hi: float, t_max: float) -> float:
+    """First time in (0, t_max] at which q0 + v t + a t^2 / 2 leaves [lo, hi] (q0 inside), else t_max."""
+    t = t_max
+    for bound in (hi, lo):
+        c = q0 - bound  # roots of a t^2 / 2 + v t + c
+        if a == 0.0:
+            if v != 0.0 and 0.0 < -c / v < t:
+                t = -c / v
+            continue
+        disc = v * v - 2.0 * a * c
+        if disc < 0.0:
+            continue
+        q = -0.5 * (v + math.copysign(math.sqrt(disc), v))  # the stable pair: q / (a / 2) and c / q
+        if q != 0.0:
+            for r in (q / (0.5 * a), c / q):
+                if 0.0 < r < t:
+                    t = r
+    return t
+
+
+@njit(cache=True, inline="always")
+def _piece_reach(p, piece: int, x, y, z, vx, vy, vz, ax, ay, az, h: float) -> float:
+    """How long within h the path x + v t + a t^2 / 2 stays within STEP_MARGIN of the cell ``piece``; -1 if the
+    point itself is not that close to it."""
+    lev, ix, iy, iz = _piece_cell(p, piece)
+    hl = p.grid_h[lev]
+    m = STEP_MARGIN * hl
+    ox = p.grid_origin[lev, 0] + ix * hl - m
+    oy = p.grid_origin[lev, 1] + iy * hl - m
+    oz = p.grid_origin[lev, 2] + iz * hl - m
+    w = hl + 2.0 * m
+    if not (ox <= x <= ox + w and oy <= y <= oy + w and oz <= z <= oz + w):
+        return -1.0
+    t = _axis_exit(x, vx, ax, ox, ox + w, h)
+    t = _axis_exit(y, vy, ay, oy, oy + w, t)
+    return _axis_exit(z, vz, az, oz, oz + w, t)
+
+
+@njit(cache=True, _nrt=False)
+def grid_step_piece(p, piece: int, x, y, z, vx, vy, vz, ax, ay, az, h: float):
+    """(piece, step) for an integration step of at most h from the point, with velocity v and acceleration a.
+
+    A step's stages all use one cell's formula, and the field jumps (by the interpolation error) where cells
+    meet: a step whose stages fall on two formulas is rejected until it fits in one, several times over. So
+    the step ends where its path, x + v t + a t^2 / 2, leaves the cell by STEP_MARGIN, and the cell is the one
+    among the current piece, the point's own cell and the cell the path enters next that the path stays near
+    longest. (-1, h) where no cell covers the point.
+    """
+    best = piece
+    reach = -1.0
+    if piece >= 0:
+        reach = _piece_reach(p, piece, x, y, z, vx, vy, vz, ax, ay, az, h)
+        if reach >= h:
+            return piece, h
+    own = grid_piece(p, x, y, z)
+    if own < 0:
+        return own, h
+    if own != piece:
+        r = _piece_reach(p, own, x, y, z, vx, vy, vz, ax, ay, az, h)
+        if r > reach:
+            best = own
+            reach = r
+    if reach >= h:
+        return best, h
+    t = reach * (1.0 + 1e-6) + 1e-9
+    nxt = grid_piece(p, x + (vx + 0.5 * ax * t) * t, y + (vy + 0.5 * ay * t) * t, z + (vz + 0.5 * az * t) * t)
+    if nxt >= 0 and nxt != best:
+        r = _piece_reach(p, nxt, x, y, z, vx, vy, vz, ax, ay, az, h)
+        if r > reach:
+            best = nxt
+            reach = r
+    if reach < 1e-6 * h:  # only by rounding at a cell face: no cut, the stages fall back to their own cells
+        return own, h
+    return best, reach
+
+
+@njit(cache=True, inline="always")
 def grid_field_on(p, piece: int, x: float, y: float, z: float):
     """grid_field on the cell ``piece`` (from grid_piece) if the point lies within PIECE_MARGIN of it, else
     (or with piece -1) on the point's own cell. The cell's formula (interpolant plus its exact near terms) is smooth, and a
@@ -845,16 +958,11 @@ def grid_field_on(p, piece: int, x: float, y: float, z: float):
     (~100 times the cost): only the exterior is physical, and the engine re-integrates up to the crossing."""
     if piece < 0:
         return grid_field(p, x, y, z)
-    lev = 0
-    while lev + 1 < p.grid_h.shape[0] and p.grid_cell_offset[lev + 1] <= piece:
-        lev += 1
-    flat = piece - p.grid_cell_offset[lev]
-    nx = p.grid_dims[lev, 0]
-    ny = p.grid_dims[lev, 1]
+    lev, ix, iy, iz = _piece_cell(p, piece)
     h = p.grid_h[lev]
-    u = (x - p.grid_origin[lev, 0]) / h - flat % nx
-    v = (y - p.grid_origin[lev, 1]) / h - (flat // nx) % ny
-    w = (z - p.grid_origin[lev, 2]) / h - flat // (nx * ny)
+    u = (x - p.grid_origin[lev, 0]) / h - ix
+    v = (y - p.grid_origin[lev, 1]) / h - iy
+    w = (z - p.grid_origin[lev, 2]) / h - iz
     cell = p.grid_cell_slot[piece]
     lo = -PIECE_MARGIN
     hi = 1.0 + PIECE_MARGIN
@@ -1047,11 +1155,15 @@ def _edge_term(p, e: int, rx, ry, rz, ri, sx, sy, sz, rj):
 
 
 @njit(cache=True)
-def face_edge_owners(face_ptr, cell_faces, edge_ptr, face_edges, n_edges: int) -> np.ndarray:
-    """``cell_face_owns``: in each cell with near terms, the first face in its list with a given edge owns it."""
+def face_edge_owners(face_ptr, cell_faces, edge_ptr, cell_edges, face_edges, n_edges: int) -> np.ndarray:
+    """``cell_face_owns``: in each cell with near terms, bit k of a face's entry says that the face adds the term
+    of its k-th edge; each edge of the cell's edge list is added by the first face in the list that has it."""
     own = np.zeros(cell_faces.shape[0], dtype=np.int8)
-    stamp = np.full(n_edges, -1, dtype=np.int64)
+    listed = np.full(n_edges, -1, dtype=np.int64)
+    taken = np.full(n_edges, -1, dtype=np.int64)
     for cell in range(face_ptr.shape[0] - 1):
+        for j in range(edge_ptr[cell], edge_ptr[cell + 1]):
+            listed[cell_edges[j]] = cell
         if edge_ptr[cell + 1] == edge_ptr[cell]:
             continue
         for m in range(face_ptr[cell], face_ptr[cell + 1]):
@@ -1059,8 +1171,8 @@ def face_edge_owners(face_ptr, cell_faces, edge_ptr, face_edges, n_edges: int) -
             bits = 0
             for k in range(3):
                 e = face_edges[f, k]
-                if stamp[e] != cell:
-                    stamp[e] = cell
+                if listed[e] == cell and taken[e] != cell:
+                    taken[e] = cell
                     bits |= 1 << k
             own[m] = bits
     return own
@@ -1112,13 +1224,25 @@ def polyhedron_piece(p, x: float, y: float, z: float) -> int:
 
 
 @njit(cache=True, inline="always")
+def polyhedron_step_piece(p, piece: int, x, y, z, vx, vy, vz, ax, ay, az, h: float):
+    """(piece, step <= h) for the next integration step (grid_step_piece; the direct sum is one piece)."""
+    if p.grid_on != 0:
+        return grid_step_piece(p, piece, x, y, z, vx, vy, vz, ax, ay, az, h)
+    return piece, h
+
+
+@njit(cache=True, inline="always")
 def polyhedron_acceleration_on(p, piece: int, x: float, y: float, z: float):
-    """polyhedron_acceleration evaluated on a given piece (see grid_field_on; -1: the point's own)."""
+    """polyhedron_acceleration evaluated on a given piece (see grid_field_on; -1: the point's own).
+
+    On a piece (>= 0: an integrator's step) the direct sum is continued below a facet as the grid's near terms
+    are (``_direct_sum(..., continued=True)``); with piece -1 it is the true field, inside the body too."""
     if p.grid_on != 0:
         ok, _, gx, gy, gz = grid_field_on(p, piece, x, y, z)
         if ok:
             return gx, gy, gz
-    _, gx, gy, gz = direct_field(p, x, y, z)
+    _, gx, gy, gz = _direct_sum(p.vertices, p.faces, p.face_normals, p.face_offsets, p.edges, p.edge_lengths,
+                                p.edge_dyads, p.g_rho, x, y, z, piece >= 0)
     return gx, gy, gz
 
 
@@ -1780,12 +1904,17 @@ def face_under(p, x: float, y: float, z: float) -> int:
 
 
 @njit(cache=True, inline="always")
-def _continuation(p, f: int, height: float):
-    """Potential and gradient (per unit G rho) that continue the exterior field through face f at ``height``
-    above its plane (< 0 below): 2 pi height^2 and 4 pi height n_f."""
+def _continuation_terms(nx: float, ny: float, nz: float, height: float):
+    """Potential and gradient (per unit G rho) that continue the exterior field through a face of normal n at
+    ``height`` above its plane (< 0 below): 2 pi height^2 and 4 pi height n."""
     k = 4.0 * math.pi
-    return (0.5 * k * height * height, k * height * p.face_normals[f, 0], k * height * p.face_normals[f, 1],
-            k * height * p.face_normals[f, 2])
+    return 0.5 * k * height * height, k * height * nx, k * height * ny, k * height * nz
+
+
+@njit(cache=True, inline="always")
+def _continuation(p, f: int, height: float):
+    """:func:`_continuation_terms` of face f."""
+    return _continuation_terms(p.face_normals[f, 0], p.face_normals[f, 1], p.face_normals[f, 2], height)
 
 
 @njit(cache=True)

@@ -64,7 +64,7 @@ from . import _polyhedron_kernels as _pk
 if TYPE_CHECKING:  # pragma: no cover
     from .polyhedron import Polyhedron
 
-FORMAT_VERSION = 5
+FORMAT_VERSION = 6
 #: the PolyhedronArrays fields a grid provides
 _GRID_FIELDS = ("cell_sign", "grid_origin", "grid_h", "grid_dims", "grid_cell_offset", "grid_cell_slot", "cell_corners",
                 "node_data", "cell_face_ptr", "cell_faces", "cell_face_reach", "cell_edge_ptr", "cell_edges")
@@ -160,7 +160,7 @@ class FieldGrid:
         arrays = {k: v for k, v in self.arrays.items() if k != "sd_cap"}
         bound = float(np.linalg.norm(poly.vertices, axis=1).max())
         owns = _pk.face_edge_owners(arrays["cell_face_ptr"], arrays["cell_faces"], arrays["cell_edge_ptr"],
-                                    poly.face_edges, poly.edges.shape[0])
+                                    arrays["cell_edges"], poly.face_edges, poly.edges.shape[0])
         return poly._replace(grid_on=1, sd_cap=float(self.arrays["sd_cap"]), grid_bound=bound, cell_face_owns=owns,
                              **arrays)
 
@@ -378,7 +378,8 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
         edge_counts = np.zeros(n_cells, dtype=np.int64)
         edge_lists = []
         for c in np.flatnonzero(counts > 0):
-            el = np.unique(p.face_edges[faces_near[face_ptr[c]:face_ptr[c + 1]]].ravel())
+            el = _near_edges(p, cent[c], p.face_edges[faces_near[face_ptr[c]:face_ptr[c + 1]]].ravel(),
+                             spec.near_radius)
             edge_lists.append(el)
             edge_counts[c] = len(el)
         edge_ptr[1:] = np.cumsum(edge_counts)
@@ -417,6 +418,23 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
         grid.errors = measure_error(body, grid, spec.verify_points)
     grid.build_seconds = time.perf_counter() - t0
     return grid
+
+
+def _near_edges(p, centre: np.ndarray, candidates: np.ndarray, radius: float) -> np.ndarray:
+    """The edges among ``candidates`` (the near faces' edges) whose segment passes within ``radius`` of the cell
+    centre, and at least the nearest one: it marks the cell as one with near terms.
+
+    An edge term is singular only on its own segment, so a near face's edge beyond the near radius is as smooth
+    in the cell as the far faces' edges are, and stays in the interpolated remainder."""
+    el = np.unique(candidates)
+    a = p.vertices[p.edges[el, 0]]
+    ab = p.vertices[p.edges[el, 1]] - a
+    q = centre - a
+    t = np.clip(np.einsum("ij,ij->i", q, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+    d = np.linalg.norm(q - t[:, None] * ab, axis=1)
+    keep = d <= radius
+    keep[np.argmin(d)] = True
+    return el[keep]
 
 
 def sample_flight_points(body: "Polyhedron", n: int, max_height: float, inner_depth: float,

@@ -34,6 +34,7 @@ from ._polyhedron_kernels import (
     polyhedron_acceleration_on,
     polyhedron_normal,
     polyhedron_piece,
+    polyhedron_step_piece,
     polyhedron_potential,
     polyhedron_surface_function,
 )
@@ -103,6 +104,16 @@ def field_piece(model, x: float, y: float, z: float) -> int:
     raise NotImplementedError("call from numba-compiled code")
 
 
+def step_piece(model, piece: int, y, f, h: float):
+    """(piece, step) for the next integration step from state y (derivative f), of at most h (compiled code only).
+
+    The step ends before its predicted path leaves the returned piece (by a small margin), so that all its
+    stages fall on one smooth formula; the piece may be another than the current one (the cell the path is
+    about to enter, for instance), and then f must be evaluated on it. Analytic fields return (piece, h).
+    """
+    raise NotImplementedError("call from numba-compiled code")
+
+
 def gravity_on(model, piece: int, x: float, y: float, z: float):
     """:func:`gravity` evaluated on the given piece (from :func:`field_piece`) near it (compiled code only)."""
     raise NotImplementedError("call from numba-compiled code")
@@ -148,6 +159,16 @@ def _field_piece(model, x, y, z):
         return lambda model, x, y, z: 0
     if _is_polyhedron(model):
         return lambda model, x, y, z: polyhedron_piece(model.poly, x, y, z)
+    return None
+
+
+@overload(step_piece, jit_options={"cache": True}, inline="always")
+def _step_piece(model, piece, y, f, h):
+    if _is_ellipsoid(model):
+        return lambda model, piece, y, f, h: (piece, h)
+    if _is_polyhedron(model):
+        return lambda model, piece, y, f, h: polyhedron_step_piece(model.poly, piece, y[0], y[1], y[2], f[0], f[1],
+                                                                   f[2], f[3], f[4], f[5], h)
     return None
 
 

@@ -7,7 +7,8 @@ chunks over threads and wraps the arrays into result objects. Kernels assume val
 Phases of one trajectory
 ------------------------
 1. Flight: adaptive Dormand-Prince 5(4) in the rotating frame, each step on one smooth piece of the
-   body's field (:func:`tmgym.bodies.kernel.field_piece`: a precomputed field's grid cell).
+   body's field (a precomputed field's grid cell, :func:`tmgym.bodies.kernel.step_piece`), ending
+   before its path leaves that piece.
 2. Impact: the first zero of the body's surface function along the step's dense output is
    bracketed and bisected on the interpolant, then polished by Newton iterations on *exact*
    re-integrations from the step start, so the impact state carries the full integrator accuracy
@@ -33,7 +34,7 @@ import numpy as np
 from numba import njit
 
 from .._borrow import borrowed
-from ..bodies.kernel import field_piece, gravity, surface_distance, surface_function, surface_normal
+from ..bodies.kernel import field_piece, gravity, step_piece, surface_distance, surface_function, surface_normal
 from .integrator import derivative_on, dopri5_step, hermite_position
 
 SETTLED = 0
@@ -247,8 +248,8 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
     for j in range(3):
         y0[j] = pos0[j]
         y0[3 + j] = vel0[j]
-    # Each step takes gravity from the piece of the field holding its start (kernel.field_piece), so a
-    # precomputed field's small jumps between grid cells never fall inside a step.
+    # Every stage of a step takes gravity from one piece of the field (kernel.step_piece picks it and cuts
+    # the step at its edge), so a precomputed field's small jumps between grid cells never fall inside a step.
     piece = field_piece(model, y0[0], y0[1], y0[2])
     derivative_on(model, piece, y0, f0)
     w = model.omega
@@ -276,6 +277,11 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
             status = TIMEOUT
             break
         h = min(h, p.max_step, p.max_time - t)
+        h_want = h
+        nxt, h = step_piece(model, piece, y0, f0, h)  # the step stays on one piece of the field
+        if nxt != piece:
+            piece = nxt
+            derivative_on(model, piece, y0, f0)
         err = dopri5_step(model, piece, y0, f0, h, k, tmp, y1, f1, p.rtol, p.atol)
         steps += 1
         if not (err <= 1.0):
@@ -412,10 +418,6 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
             y0[j] = y1[j]
             f0[j] = f1[j]
         g0 = g1
-        nxt = field_piece(model, y0[0], y0[1], y0[2])
-        if nxt != piece:  # the next step runs on the new piece, f0 included
-            piece = nxt
-            derivative_on(model, piece, y0, f0)
         r2 = y0[0] ** 2 + y0[1] ** 2 + y0[2] ** 2
         if r2 > p.escape_radius * p.escape_radius:
             # two-body energy of the inertial velocity v + omega x r
@@ -426,6 +428,8 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
                 status = ESCAPED
                 break
         fac = grow if err == 0.0 else min(grow, max(0.2, 0.9 * err ** -0.2))
+        if h < h_want:  # cut short at the edge of its piece: the next may go back to the size proposed before
+            fac = max(fac, min(h_want / h, 5.0 if err == 0.0 else 0.9 * err ** -0.2))
         h *= fac
     out.status_code[i] = status
     out.settling_time[i] = settle_t
@@ -445,18 +449,27 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
 
 @njit(cache=True, nogil=True)
 def run_range(model, positions, velocities, restitution, friction, p: SimParams, out: Outputs,
-              lo: int, hi: int) -> None:
-    """Simulate trajectories lo..hi-1 of a batch (inputs already validated)."""
+              lo: int, hi: int) -> int:
+    """Simulate trajectories lo..hi-1 of a batch (other inputs already validated) and return -1; or, simulating
+    nothing, return the index of the first of them that starts on or inside the surface."""
     m = borrowed(model)  # no reference counting of the body's arrays in the hot loop (tmgym._borrow)
+    j = _first_inside(m, positions, lo, hi)
+    if j >= 0:
+        return j
     for i in range(lo, hi):
         _run_one(m, i, positions[i], velocities[i], restitution[i], friction[i], p, out)
+    return -1
+
+
+@njit(cache=True, nogil=True)
+def _first_inside(model, positions, lo: int, hi: int) -> int:
+    for i in range(lo, hi):
+        if surface_function(model, positions[i, 0], positions[i, 1], positions[i, 2]) <= 0.0:
+            return i
+    return -1
 
 
 @njit(cache=True, nogil=True)
 def first_inside(model, positions) -> int:
     """Index of the first position on or inside the surface, or -1."""
-    m = borrowed(model)
-    for i in range(positions.shape[0]):
-        if surface_function(m, positions[i, 0], positions[i, 1], positions[i, 2]) <= 0.0:
-            return i
-    return -1
+    return _first_inside(borrowed(model), positions, 0, positions.shape[0])

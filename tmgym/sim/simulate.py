@@ -135,11 +135,6 @@ def _run(body, positions, velocities, restitution, friction, scale_height, max_t
     n = pos.shape[0]
     e = _per_trajectory(restitution, n, "restitution", 0.0, 1.0, hi_open=True)
     mu = _per_trajectory(friction, n, "friction", 0.0, math.inf, hi_open=True)
-    model = body.kernel_model()
-    j = first_inside(model, pos)
-    if j >= 0:
-        raise ValueError(f"positions[{j}] = {pos[j]} is inside the body or on its surface: "
-                         f"a release must start outside")
     esc = 10.0 * body.bounding_radius if escape_radius is None else _positive(escape_radius, "escape_radius")
     if esc <= body.bounding_radius:
         raise ValueError(f"escape_radius must exceed the body's bounding radius {body.bounding_radius:.6g} m, "
@@ -147,9 +142,18 @@ def _run(body, positions, velocities, restitution, friction, scale_height, max_t
     params = _params(scale_height, max_time, rtol, atol, max_step, esc, impact_tolerance, max_steps)
     k = int(_positive(max_recorded_impacts, "max_recorded_impacts"))
     m = int(_positive(max_trajectory_points, "max_trajectory_points")) if record_trajectory else 0
+    model = body.kernel_model()
     out = _allocate(n, k, m)
-    run_chunked(lambda lo, hi: run_range(model, pos, vel, e, mu, params, out, lo, hi), n,
-                chunk=max(1, min(16, n // 8 or 1)), n_threads=n_threads)
+    if n == 1:  # one compiled call checks the start and runs it (a call with a polyhedron's model costs ~10 us)
+        j = run_range(model, pos, vel, e, mu, params, out, 0, 1)
+    else:  # every start is checked before any runs
+        j = first_inside(model, pos)
+        if j < 0:
+            run_chunked(lambda lo, hi: run_range(model, pos, vel, e, mu, params, out, lo, hi), n,
+                        chunk=max(1, min(16, n // 8 or 1)), n_threads=n_threads)
+    if j >= 0:
+        raise ValueError(f"positions[{j}] = {pos[j]} is inside the body or on its surface: "
+                         f"a release must start outside")
     return out
 
 
