@@ -193,6 +193,8 @@ def test_bad_states_are_refused(nominal):
         simulate_batch(nominal, pos[None], np.array([[0.0, np.inf, 0.0]]))
     with pytest.raises(ValueError, match=r"positions\[1\].*inside"):
         simulate_batch(nominal, np.stack([pos, np.zeros(3)]), np.zeros((2, 3)))
+    with pytest.raises(ValueError, match=r"positions\[0\].*inside"):  # one release: checked in the run's own call
+        simulate(nominal, 0.5 * pos / np.linalg.norm(pos) * min(nominal.semi_axes), vel)
     with pytest.raises(ValueError, match="shape"):
         simulate_batch(nominal, np.zeros((2, 2)), np.zeros((2, 2)))
 

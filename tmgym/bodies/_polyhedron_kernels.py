@@ -837,8 +837,9 @@ def grid_cell(p, x: float, y: float, z: float):
 #: how far (fraction of a cell) a step's stages may leave the cell they started in and still use its formula
 PIECE_MARGIN = 0.1
 #: how far (fraction of a cell) past its cell the predicted path of a step may end (grid_step_piece): within
-#: PIECE_MARGIN, with room for the stages' departure from that prediction
-STEP_MARGIN = 0.05
+#: PIECE_MARGIN, with room for the stages' departure from that prediction (a stage that still leaves the
+#: margin takes its own cell's formula, as accurate, and at worst costs a rejected step)
+STEP_MARGIN = 0.08
 
 #: A point sees the face it lies just below under a solid angle near 2 pi (a half-plane: 2 (pi - phi) at
 #: angle phi from it). Where the largest one exceeds pi the point is below that face, within 90 degrees of

@@ -13,7 +13,8 @@ disk, keyed by the mesh's hash and the grid options (not the density: values are
   U_yz and U_xyz at its 8 corners (exact values from the analytic sums); the acceleration is that
   interpolant's exact gradient, so within a cell the field is conservative.
 * Near the surface the field has edge and vertex singularities that no polynomial follows. In a
-  level-0 cell whose centre has faces within ``near_radius``, those faces and their edges are
+  level-0 cell whose centre has faces within ``near_radius``, those faces and those of their edges
+  that pass within ``near_radius`` (an edge term is singular only on its own segment) are
   summed exactly at run time, and only the rest - smooth in the cell - is interpolated: the cell's
   corner data are the full values minus the exact derivatives of its near terms
   (:func:`tmgym.bodies._polyhedron_kernels.face_jet8` / ``edge_jet8``). The cut through the
@@ -27,9 +28,10 @@ disk, keyed by the mesh's hash and the grid options (not the density: values are
   list is sorted by distance from the cell centre with a lower bound per entry, so a search
   stops after the first few faces.
 * Within a cell the field is smooth; at a cell face it jumps by the difference of two interpolation
-  errors. The integrator therefore evaluates every stage of a step on the cell the step started in
-  (``grid_piece`` / ``grid_field_on``, up to ``PIECE_MARGIN`` of a cell outside it), and
-  :func:`measure_error` checks that error too.
+  errors. The integrator therefore evaluates every stage of a step on one cell (``grid_field_on``,
+  up to ``PIECE_MARGIN`` of a cell outside it; :func:`measure_error` checks that error too) and
+  ends the step where its predicted path leaves that cell (``grid_step_piece``): a step whose
+  stages straddle a jump is rejected, several times over, until it fits in one cell.
 * ``near_radius = 0`` gives the *smooth* field: no exact terms, and every cell interpolates the
   same node data, so the field is continuous from cell to cell (an adaptive integrator takes about
   half the steps). Below the surface the nodes hold the exterior field continued through the
