@@ -178,7 +178,8 @@ class Polyhedron(Body):
     def with_field(self, field: FieldKind, **grid) -> "Polyhedron":
         """The same body (mesh, density, spin) with another gravity evaluation: "direct" or "grid".
 
-        "direct" is the exact sum everywhere, inside the body too. "grid" (options: ``FieldGridSpec``) is the
+        "direct" is the exact sum everywhere, inside the body too (the simulator's steps take it continued below
+        a facet, as the grid's is). "grid" (options: ``FieldGridSpec``) is the
         precomputed field: outside within its measured error; just below the surface it stands for the exterior
         field continued through the facet above, which is what an integrator's trial stages there need.
         """
