@@ -37,9 +37,10 @@ def load_castalia():
 
 
 def fine_field(mean_radius: float) -> dict:
-    """Exact near terms on a lattice twice as fine as the default, with a near radius that keeps ~1e-4."""
+    """Exact near terms on a lattice twice as fine as the default, with a near radius that keeps ~1e-4; the coarser
+    levels as far from the surface as the default's (far_margin halved with h_0: clearance far_margin h_k^2 / h_0)."""
     h0 = mean_radius / 64.0
-    return {"spacing": h0, "near_radius": 3.2 * h0}
+    return {"spacing": h0, "near_radius": 3.2 * h0, "far_margin": 0.7}
 
 
 def _median_time(fn, repeats: int) -> tuple[float, list[float]]:

@@ -126,6 +126,60 @@ def test_grid_levels_cover_the_band_without_gaps(body):
         assert a.hi >= b.lo + np.sqrt(3.0) * b.h - 1e-9
 
 
+def _cells_holding(a, pts):
+    """(n_points, n_levels) active-cell index of each level holding each point (-1: none)."""
+    out = np.full((len(pts), len(a["grid_h"])), -1)
+    for lev, (origin, h, dims) in enumerate(zip(a["grid_origin"], a["grid_h"], a["grid_dims"])):
+        f = (pts - origin) / h
+        i = np.floor(f).astype(np.int64)
+        ok = np.all((i >= 0) & (i < dims), axis=1)
+        flat = a["grid_cell_offset"][lev] + (i[ok, 2] * dims[1] + i[ok, 1]) * dims[0] + i[ok, 0]
+        out[ok, lev] = a["grid_cell_slot"][flat]
+    return out
+
+
+def test_levels_nest_and_every_flight_point_has_one_cell(body, grid):
+    """Each level's planes are level-0 planes, a cell inside an active coarser cell is left to it, so a point of
+    the band lies in exactly one active cell, of the coarsest level that may serve it."""
+    a = grid.arrays
+    h0 = a["grid_h"][0]
+    for origin, h in zip(a["grid_origin"][1:], a["grid_h"][1:]):
+        shift = (a["grid_origin"][0] - origin) / h0
+        np.testing.assert_allclose(shift, np.round(shift), atol=1e-9)
+        assert h == pytest.approx(h0 * 2 ** round(np.log2(h / h0)), rel=1e-12)
+    spec = grid.spec
+    pts = sample_flight_points(body, 4000, 0.8 * spec.max_height, 0.0, seed=5)
+    pts = pts[body.surface_function(pts) > 0.0]
+    held = _cells_holding(a, pts)
+    n_levels = (held >= 0).sum(axis=1)
+    assert np.all(n_levels == 1), f"{np.count_nonzero(n_levels != 1)} points in {set(n_levels)} active cells"
+    level = np.argmax(held >= 0, axis=1)
+    clearance = body.surface_function(pts)
+    levels = plan_levels(body, spec)
+    for k in range(1, len(levels)):  # a coarser level serves down to its clearance, at most a cell lower
+        assert clearance[level == k].min() >= levels[k].lo - 1e-9
+        assert clearance[level == k - 1].max() <= levels[k].lo + np.sqrt(3.0) * levels[k].h + 1e-9
+    assert np.count_nonzero(level > 0) > 100 and np.count_nonzero(level == 0) > 100
+
+
+def test_near_terms_only_where_the_cell_reaches_within_near_clearance(body, grid):
+    a = grid.arrays
+    n_edges = np.diff(a["cell_edge_ptr"])
+    n_faces = np.diff(a["cell_face_ptr"])
+    level0 = np.arange(len(n_edges)) < np.count_nonzero(a["grid_cell_slot"][:a["grid_cell_offset"][1]] >= 0)
+    flat = np.flatnonzero(a["grid_cell_slot"][:a["grid_cell_offset"][1]] >= 0)
+    dims = a["grid_dims"][0]
+    h0 = a["grid_h"][0]
+    idx = np.stack([flat % dims[0], (flat // dims[0]) % dims[1], flat // (dims[0] * dims[1])], axis=1)
+    centres = a["grid_origin"][0] + (idx + 0.5) * h0
+    low = body.surface_function(centres) - np.sqrt(3.0) / 2.0 * h0  # lower bound of the cell's clearance
+    near = n_edges[level0] > 0
+    reaches = low < grid.spec.near_clearance
+    assert np.array_equal(near, reaches & (n_faces[level0] > 0))
+    assert near.any() and (~near & (n_faces[level0] > 0)).any()  # both kinds occur in this grid
+    assert not np.any(n_edges[~level0])
+
+
 def test_grid_field_is_conservative_within_a_cell(body, grid):
     p = grid.attach(body.arrays)
     rng = np.random.default_rng(1)
@@ -205,7 +259,8 @@ def test_gridded_body_in_the_engine_model(body, gridded):
                                        ({"near_radius": -1.0}, "near_radius"),
                                        ({"near_radius": 0.0, "distance_cap": 0.0}, "distance_cap"),
                                        ({"distance_cap": 20.0}, "distance_cap"),
-                                       ({"far_margin": 0.5}, "far_margin"), ({"far_growth": 2.0}, "far_growth"),
+                                       ({"far_margin": 0.4}, "far_margin"), ({"far_growth": 2.0}, "far_growth"),
+                                       ({"near_clearance": -1.0}, "near_clearance"),
                                        ({"max_height": 0.0}, "max_height"), ({"verify_points": -5}, "verify_points"),
                                        ({"spacing": 1e4}, "spacing")])
 def test_bad_grid_options(body, kw, match):

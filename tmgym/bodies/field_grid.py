@@ -4,16 +4,22 @@ A marker spends up to an hour within ~100 m of the surface, and the direct Werne
 costs O(faces) per call. This module tabulates the field around the body once and caches it to
 disk, keyed by the mesh's hash and the grid options (not the density: values are per unit G rho).
 
-* Level k is a lattice of spacing h_k = h_0 2^k. Level 0 covers a band from ``inner_depth`` below
-  the surface up to where level 1 takes over; level k >= 1 holds only cells at least
-  m_k = ``far_margin`` h_k (h_k / h_0)^``far_growth`` clear of the surface. The levels overlap so
-  that every point up to ``max_height`` above the surface lies in an active cell of some level;
-  a point uses the finest one, and anything else (deep inside, far away) the direct sum.
+* Level k is a lattice of spacing h_k = h_0 2^k, nested: its planes are planes of every finer level.
+  Level 0 covers a band from ``inner_depth`` below the surface up to where level 1 takes over;
+  level k >= 1 holds only cells at least m_k = ``far_margin`` h_k (h_k / h_0)^``far_growth`` clear
+  of the surface (an interpolant's error grows with h_k / clearance and, at a given ratio, with h_k:
+  the defaults keep every level near 5e-5 or below). A cell inside an active cell of a coarser level
+  is left to that level, so the levels meet along the coarser cells' faces, each serves as close
+  to the surface as its accuracy allows, and a falling marker crosses few cells (each crossing ends
+  an integration step, see below). Every point up to ``max_height`` above the surface lies in one
+  active cell; anything else (deep inside, far away) uses the direct sum.
 * In a cell the potential is the tricubic Hermite interpolant of U, U_x, U_y, U_z, U_xy, U_xz,
   U_yz and U_xyz at its 8 corners (exact values from the analytic sums); the acceleration is that
   interpolant's exact gradient, so within a cell the field is conservative.
 * Near the surface the field has edge and vertex singularities that no polynomial follows. In a
-  level-0 cell whose centre has faces within ``near_radius``, those faces and those of their edges
+  level-0 cell that reaches within ``near_clearance`` of the surface (default 1.5 h_0; above that the
+  plain interpolant errs by ~3e-5 at most) and whose centre has faces within ``near_radius``, those
+  faces and those of their edges
   that pass within ``near_radius`` (an edge term is singular only on its own segment) are
   summed exactly at run time, and only the rest - smooth in the cell - is interpolated: the cell's
   corner data are the full values minus the exact derivatives of its near terms
@@ -66,7 +72,7 @@ from . import _polyhedron_kernels as _pk
 if TYPE_CHECKING:  # pragma: no cover
     from .polyhedron import Polyhedron
 
-FORMAT_VERSION = 6
+FORMAT_VERSION = 7
 #: the PolyhedronArrays fields a grid provides
 _GRID_FIELDS = ("cell_sign", "grid_origin", "grid_h", "grid_dims", "grid_cell_offset", "grid_cell_slot", "cell_corners",
                 "node_data", "cell_face_ptr", "cell_faces", "cell_face_reach", "cell_edge_ptr", "cell_edges")
@@ -92,8 +98,11 @@ class FieldGridSpec:
     near_radius - h_0 sqrt(3)/2 and may not be given. The grid never uses more than the clearance
     of level 1.
     inner_depth: how far below the
-    surface level 0 reaches (default h_0 / 4). far_margin, far_growth: clearance of the coarser
-    levels from the surface, far_margin h_k (h_k / h_0)^far_growth. max_height: how far above the
+    surface level 0 reaches (default h_0 / 4). near_clearance: level-0 cells whose every point is this far
+    above the surface interpolate the full field, without near terms (default 1.5 h_0). far_margin,
+    far_growth: clearance of the coarser levels from the surface, far_margin h_k (h_k / h_0)^far_growth
+    (default 1.4 h_k^2 / h_0: 2.8 h_1, 5.6 h_2, ...; a finer h_0 with the same clearances takes a
+    proportionally smaller far_margin). max_height: how far above the
     surface the grid reaches (default 1.2 mean radii); beyond it the direct sum is used.
     verify_points: random points at which the build measures its error. cache: read and write the
     disk cache (``$TMGYM_CACHE_DIR`` or ``~/.cache/tmgym``).
@@ -103,8 +112,9 @@ class FieldGridSpec:
     near_radius: float | None = None
     distance_cap: float | None = None
     inner_depth: float | None = None
-    far_margin: float = 1.5
-    far_growth: float = 0.5
+    near_clearance: float | None = None
+    far_margin: float = 1.4
+    far_growth: float = 1.0
     max_height: float | None = None
     verify_points: int = 4000
     cache: bool = True
@@ -126,17 +136,21 @@ class FieldGridSpec:
             cap = 3.0 * h0 if self.distance_cap is None else _positive(self.distance_cap, "distance_cap")
         din = 0.25 * h0 if self.inner_depth is None else _positive(self.inner_depth, "inner_depth")
         top = 1.2 * body.mean_radius if self.max_height is None else _positive(self.max_height, "max_height")
-        if not (math.isfinite(self.far_margin) and self.far_margin >= 1.0):
-            raise ValueError(f"far_margin must be a number >= 1 (cells of clearance), got {self.far_margin!r}")
         if not (math.isfinite(self.far_growth) and 0.0 <= self.far_growth <= 1.0):
             raise ValueError(f"far_growth must lie in [0, 1], got {self.far_growth!r}")
+        if not (math.isfinite(self.far_margin) and self.far_margin * 2.0**self.far_growth >= 1.0):
+            raise ValueError(f"far_margin must be a number >= 2**-far_growth = {2.0 ** -self.far_growth:.3g} (level 1 "
+                             f"at least one of its cells clear of the surface), got {self.far_margin!r}")
+        nc = 1.5 * h0 if self.near_clearance is None else float(self.near_clearance)
+        if not (math.isfinite(nc) and nc >= 0.0):
+            raise ValueError(f"near_clearance must be a number >= 0 (m), got {self.near_clearance!r}")
         if not (isinstance(self.verify_points, int) and self.verify_points >= 0):
             raise ValueError(f"verify_points must be an integer >= 0, got {self.verify_points!r}")
         if h0 > body.bounding_radius:
             raise ValueError(f"spacing must be below the bounding radius {body.bounding_radius:.6g} m, got {h0!r}")
         return FieldGridSpec(spacing=h0, near_radius=rn, distance_cap=cap, inner_depth=din, far_margin=float(self.far_margin),
                              far_growth=float(self.far_growth), max_height=top, verify_points=self.verify_points,
-                             cache=self.cache)
+                             cache=self.cache, near_clearance=nc)
 
 
 def _positive(v, name: str) -> float:
@@ -300,10 +314,14 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
     lo_box = body.vertices.min(axis=0)
     hi_box = body.vertices.max(axis=0)
     lattices = []
+    origin0 = lo_box - (max(levels[0].hi, 0.0) + 2.0 * levels[0].h) - LATTICE_SHIFT * levels[0].h
+    shift = 0  # level k's origin is origin0 - shift * h_k: its planes are planes of every finer level
     for k, lv in enumerate(levels):
         h = lv.h
         pad = max(lv.hi, 0.0) + 2.0 * h
-        origin = lo_box - pad - LATTICE_SHIFT * h
+        if k > 0:
+            shift = max(int(math.ceil(np.max(origin0 - (lo_box - pad)) / h)), (shift + 1) // 2)
+        origin = origin0 - shift * h
         dims = np.ceil((hi_box + pad - origin) / h).astype(np.int64)
         centres = _cell_centres(origin, h, dims)
         sd = _signed_distances(p, centres)
@@ -312,7 +330,27 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
             active = (sd >= lv.lo - hd) & (sd <= lv.hi + hd)
         else:
             active = (sd - hd >= lv.lo) & (sd - hd <= lv.hi)
-        lattices.append((origin, h, dims, active, centres, sd[active]))
+        lattices.append([origin, h, dims, active, centres, sd, shift])
+    # a cell inside an active cell of a coarser level is left to it: levels meet along the coarser cells' faces
+    covered = None  # cells of this level that a coarser level's active cells hold
+    for k in range(len(lattices) - 1, -1, -1):
+        _, _, dims, active, _, _, shift = lattices[k]
+        region = active if covered is None else active | covered
+        if covered is not None:
+            lattices[k][3] = active & ~covered
+        if k == 0:
+            break
+        fine_dims, fine_shift = lattices[k - 1][2], lattices[k - 1][6]
+        off = 2 * shift - fine_shift  # (finer origin - this origin) / finer spacing
+        nx, ny, nz = (int(d) for d in fine_dims)
+        ids = np.arange(nx * ny * nz)
+        px = (ids % nx + off) // 2
+        py = ((ids // nx) % ny + off) // 2
+        pz = (ids // (nx * ny) + off) // 2
+        inside = (px < dims[0]) & (py < dims[1]) & (pz < dims[2])
+        covered = np.zeros(nx * ny * nz, dtype=bool)
+        covered[inside] = region[(pz[inside] * dims[1] + py[inside]) * dims[0] + px[inside]]
+    lattices = [(o, h, d, a, c, sd[a]) for o, h, d, a, c, sd, _ in lattices]
 
     # active cells -> slots; corners -> node rows per level
     slot_arrays = []
@@ -379,7 +417,8 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
     if spec.near_radius > 0.0:
         edge_counts = np.zeros(n_cells, dtype=np.int64)
         edge_lists = []
-        for c in np.flatnonzero(counts > 0):
+        near_cells = np.flatnonzero((counts > 0) & (sd_cent - hd_cell < spec.near_clearance))
+        for c in near_cells:
             el = _near_edges(p, cent[c], p.face_edges[faces_near[face_ptr[c]:face_ptr[c + 1]]].ravel(),
                              spec.near_radius)
             edge_lists.append(el)
@@ -388,7 +427,6 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
         if edge_lists:
             edges_near = np.concatenate(edge_lists).astype(np.int32)
         # private corner rows for near cells: full values minus the exact near-term jets
-        near_cells = np.flatnonzero(counts > 0)
         if len(near_cells):
             priv = np.empty((len(near_cells) * 8, 8))
             _near_corner_data(p, near_cells, corners, nodes, node_data, face_ptr, faces_near, edge_ptr, edges_near,
