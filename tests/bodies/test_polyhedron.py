@@ -258,3 +258,33 @@ def test_bad_arguments():
         Polyhedron(cube.vertices * 100, cube.faces, mean_radius=0.0)
     with pytest.raises(ValueError, match="points"):
         cube.acceleration(np.array([np.nan, 0.0, 0.0]))
+
+
+def test_fast_atan2_matches_libm_to_two_ulp_in_every_quadrant():
+    """The solid angle's inlined atan2 against numpy's (libm), over magnitudes 1e-8..1e8, the axes, the diagonals
+    and signed zeros; all four quadrants and both branches of its range reduction."""
+    from numba import njit
+
+    from tmgym.bodies._polyhedron_kernels import fast_atan2
+
+    @njit
+    def many(y, x, out):
+        for i in range(y.shape[0]):
+            out[i] = fast_atan2(y[i], x[i])
+
+    rng = np.random.default_rng(8)
+    n = 200_000
+    y = rng.standard_normal(n) * 10.0 ** rng.uniform(-8, 8, n)
+    x = rng.standard_normal(n) * 10.0 ** rng.uniform(-8, 8, n)
+    y[:100] = 0.0
+    x[100:200] = 0.0
+    y[200:300] = x[200:300]
+    y[300:400] = -x[300:400]
+    y[400:410] = -0.0
+    x[410:420] = -0.0
+    out = np.empty(n)
+    many(y, x, out)
+    ref = np.arctan2(y, x)
+    ulps = np.abs(out - ref) / np.spacing(np.abs(ref) + 1e-300)
+    assert ulps.max() <= 2.0
+    assert np.array_equal(np.signbit(out[:420]), np.signbit(ref[:420]))  # signed zeros and the branch cut

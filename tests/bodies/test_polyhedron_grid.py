@@ -12,7 +12,7 @@ from tmgym.bodies.kernel import PolyhedronModel, gravity_on, surface_function_ma
 
 # A coarse grid on the shipped body keeps the build to seconds; the default resolution is measured in
 # scripts/bench_polyhedron.py and docs/benchmarks.md.
-COARSE = dict(spacing=26.5, near_radius=70.0, max_height=200.0, verify_points=1500)
+COARSE = dict(spacing=26.5, near_radius=70.0, max_height=200.0, verify_points=1500, far_margin=0.5)  # two levels
 SMOOTH = dict(COARSE, near_radius=0.0)  # the smooth field: no exact near terms
 
 
@@ -119,6 +119,7 @@ def test_a_trial_stage_below_the_grid_continues_its_piece(body, gridded):
 def test_grid_levels_cover_the_band_without_gaps(body):
     spec = FieldGridSpec(**COARSE).resolved(body)
     levels = plan_levels(body, spec)
+    assert len(levels) >= 2
     assert levels[0].lo < 0.0 and all(lv.lo > 0.0 for lv in levels[1:])  # only level 0 reaches below the surface
     assert levels[-1].hi >= spec.max_height
     for a, b in zip(levels, levels[1:]):
@@ -166,9 +167,9 @@ def test_near_terms_only_where_the_cell_reaches_within_near_clearance(body, grid
     a = grid.arrays
     n_edges = np.diff(a["cell_edge_ptr"])
     n_faces = np.diff(a["cell_face_ptr"])
-    level0 = np.arange(len(n_edges)) < np.count_nonzero(a["grid_cell_slot"][:a["grid_cell_offset"][1]] >= 0)
-    flat = np.flatnonzero(a["grid_cell_slot"][:a["grid_cell_offset"][1]] >= 0)
     dims = a["grid_dims"][0]
+    flat = np.flatnonzero(a["grid_cell_slot"][:np.prod(dims)] >= 0)  # level 0's cells, in slot order
+    level0 = np.arange(len(n_edges)) < len(flat)
     h0 = a["grid_h"][0]
     idx = np.stack([flat % dims[0], (flat // dims[0]) % dims[1], flat // (dims[0] * dims[1])], axis=1)
     centres = a["grid_origin"][0] + (idx + 0.5) * h0

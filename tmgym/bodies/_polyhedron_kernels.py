@@ -110,13 +110,59 @@ def _edge_log(ri: float, rj: float, le: float) -> float:
     return math.log((s + le) / den)
 
 
+#: (atan(t) - t) / t^3 as a polynomial in t^2 on [0, tan^2(pi/8)] (Chebyshev fit, degree 10: within 1 ulp)
+_ATAN_POLY = (-0.3333333333333334, 0.19999999999996199, -0.1428571428489669, 0.111111110372271, -0.09090905541703986,
+              0.07692206372381072, -0.06664842718157148, 0.05861037232648188, -0.05100533992458563,
+              0.0396652904807635, -0.019704584365268563)
+_TAN_PI_8 = 0.41421356237309503
+
+
+@njit(cache=True, inline="always")
+def fast_atan2(y: float, x: float) -> float:
+    """atan2(y, x) to ~1 ulp for finite arguments, inlined (libm's call is a fifth of a gridded trajectory's time).
+
+    Reduced to t in [-tan(pi/8), tan(pi/8)] (t = lo / hi, or (lo - hi) / (lo + hi) about pi/4: one division),
+    then atan(t) = t + t^3 P(t^2)."""
+    ax = abs(x)
+    ay = abs(y)
+    hi = max(ax, ay)
+    lo = min(ax, ay)
+    if not hi > 0.0:
+        return math.atan2(y, x)
+    if lo > _TAN_PI_8 * hi:
+        t = (lo - hi) / (lo + hi)
+        base = 0.25 * math.pi
+    else:
+        t = lo / hi
+        base = 0.0
+    z = t * t
+    c = _ATAN_POLY
+    q = c[10]
+    q = q * z + c[9]
+    q = q * z + c[8]
+    q = q * z + c[7]
+    q = q * z + c[6]
+    q = q * z + c[5]
+    q = q * z + c[4]
+    q = q * z + c[3]
+    q = q * z + c[2]
+    q = q * z + c[1]
+    q = q * z + c[0]
+    a = base + (t + t * z * q)
+    if ay > ax:
+        a = 0.5 * math.pi - a
+    if x < 0.0:
+        a = math.pi - a
+    return math.copysign(a, y)
+
+
 @njit(cache=True, inline="always")
 def _solid_angle(ax, ay, az, ra, bx, by, bz, rb, cx, cy, cz, rc) -> float:
     """Signed solid angle of triangle (a, b, c) (vectors from the field point), Van Oosterom-Strackee."""
     num = ax * (by * cz - bz * cy) + ay * (bz * cx - bx * cz) + az * (bx * cy - by * cx)
     den = ra * rb * rc + ra * (bx * cx + by * cy + bz * cz) + rb * (cx * ax + cy * ay + cz * az) \
         + rc * (ax * bx + ay * by + az * bz)
-    return 2.0 * math.atan2(num, den)
+    return 2.0 * fast_atan2(num, den)
 
 
 @njit(cache=True, inline="always")
