@@ -1331,6 +1331,10 @@ def _closest_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals,
         if reach[m] * reach[m] > best:
             break  # this face and the rest of the sorted list are farther than the best so far
         f = cell_faces[m]
+        a = faces[f, 0]
+        dp = (x - vt[a, 0]) * normals[f, 0] + (y - vt[a, 1]) * normals[f, 1] + (z - vt[a, 2]) * normals[f, 2]
+        if dp * dp > best:
+            continue  # farther than the best so far from the face's plane, so from the face
         sx = x - spheres[f, 0]
         sy = y - spheres[f, 1]
         sz = z - spheres[f, 2]

@@ -88,8 +88,8 @@ class FieldGridSpec:
 
     spacing: level-0 lattice spacing h_0 (default mean_radius / 32). near_radius: faces this close
     to a level-0 cell centre are summed exactly at run time (default 4.5 h_0: max error ~1e-4; the
-    error goes as h_0^3 / near_radius^2, so spacing = R/64 with near_radius = 3.2 h_0 is as accurate
-    and about twice as fast per trajectory, at 2.2x the memory and build time);
+    error goes as h_0^3 / near_radius^2, so spacing = R/64 with near_radius = 3.2 h_0 and far_margin = 0.7 is as
+    accurate and about twice as fast per trajectory, at twice the memory and about the same build time);
     0 selects the *smooth* field instead: no exact terms, one interpolant shared by neighbouring
     cells and continued smoothly below the surface — several times faster per call and with fewer
     integration steps, but off by up to ~6e-3 within a metre of sharp mesh edges (docs/benchmarks.md).
