@@ -87,7 +87,7 @@ class FieldGridSpec:
     """Options of the precomputed field. Lengths in metres; None picks a default from the body.
 
     spacing: level-0 lattice spacing h_0 (default mean_radius / 32). near_radius: faces this close
-    to a level-0 cell centre are summed exactly at run time (default 4.5 h_0: max error ~1e-4; the
+    to a level-0 cell centre are summed exactly at run time (default 4.7 h_0: max error ~1e-4; the
     error goes as h_0^3 / near_radius^2, so spacing = R/64 with near_radius = 3.2 h_0 and far_margin = 0.7 is as
     accurate and about twice as fast per trajectory, at twice the memory and about the same build time);
     0 selects the *smooth* field instead: no exact terms, one interpolant shared by neighbouring
@@ -122,7 +122,7 @@ class FieldGridSpec:
     def resolved(self, body: "Polyhedron") -> "FieldGridSpec":
         """The spec with every default filled in and every value checked (ValueError names the option)."""
         h0 = body.mean_radius / 32.0 if self.spacing is None else _positive(self.spacing, "spacing")
-        rn = 4.5 * h0 if self.near_radius is None else float(self.near_radius)
+        rn = 4.7 * h0 if self.near_radius is None else float(self.near_radius)
         if not (math.isfinite(rn) and (rn == 0.0 or rn >= _SQRT3_2 * h0)):
             raise ValueError(f"near_radius must be 0 (smooth field) or at least the cell half-diagonal "
                              f"{_SQRT3_2 * h0:.4g} m, got {self.near_radius!r}")
