@@ -119,7 +119,8 @@ _TAN_PI_8 = 0.41421356237309503
 
 @njit(cache=True, inline="always")
 def fast_atan2(y: float, x: float) -> float:
-    """atan2(y, x) to ~1 ulp for finite arguments, inlined (libm's call is a fifth of a gridded trajectory's time).
+    """atan2(y, x) within 2 ulp for finite arguments, inlined: 7 against 21 ns a call in a loop (libm), and the
+    direct sum's trajectories ~9% faster (docs/benchmarks.md).
 
     Reduced to t in [-tan(pi/8), tan(pi/8)] (t = lo / hi, or (lo - hi) / (lo + hi) about pi/4: one division),
     then atan(t) = t + t^3 P(t^2)."""

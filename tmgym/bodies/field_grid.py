@@ -331,25 +331,7 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
         else:
             active = (sd - hd >= lv.lo) & (sd - hd <= lv.hi)
         lattices.append([origin, h, dims, active, centres, sd, shift])
-    # a cell inside an active cell of a coarser level is left to it: levels meet along the coarser cells' faces
-    covered = None  # cells of this level that a coarser level's active cells hold
-    for k in range(len(lattices) - 1, -1, -1):
-        _, _, dims, active, _, _, shift = lattices[k]
-        region = active if covered is None else active | covered
-        if covered is not None:
-            lattices[k][3] = active & ~covered
-        if k == 0:
-            break
-        fine_dims, fine_shift = lattices[k - 1][2], lattices[k - 1][6]
-        off = 2 * shift - fine_shift  # (finer origin - this origin) / finer spacing
-        nx, ny, nz = (int(d) for d in fine_dims)
-        ids = np.arange(nx * ny * nz)
-        px = (ids % nx + off) // 2
-        py = ((ids // nx) % ny + off) // 2
-        pz = (ids // (nx * ny) + off) // 2
-        inside = (px < dims[0]) & (py < dims[1]) & (pz < dims[2])
-        covered = np.zeros(nx * ny * nz, dtype=bool)
-        covered[inside] = region[(pz[inside] * dims[1] + py[inside]) * dims[0] + px[inside]]
+    _leave_to_coarser(lattices)
     lattices = [(o, h, d, a, c, sd[a]) for o, h, d, a, c, sd, _ in lattices]
 
     # active cells -> slots; corners -> node rows per level
@@ -458,6 +440,31 @@ def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
         grid.errors = measure_error(body, grid, spec.verify_points)
     grid.build_seconds = time.perf_counter() - t0
     return grid
+
+
+def _leave_to_coarser(lattices: list[list]) -> None:
+    """Deactivate (in place) every cell that lies inside an active cell of a coarser level, or inside one that a
+    still coarser level holds, so that each point is served by the coarsest level that may serve it and the levels
+    meet along the coarser cells' faces. ``lattices`` rows: origin, h, dims, active, centres, sd, shift (the
+    nested origin's offset, in cells of that level)."""
+    covered = None  # cells of the current level that coarser levels hold
+    for k in range(len(lattices) - 1, -1, -1):
+        dims, active, shift = lattices[k][2], lattices[k][3], lattices[k][6]
+        region = active if covered is None else active | covered
+        if covered is not None:
+            lattices[k][3] = active & ~covered
+        if k == 0:
+            return
+        fine_dims, fine_shift = lattices[k - 1][2], lattices[k - 1][6]
+        off = 2 * shift - fine_shift  # (finer origin - this origin) / finer spacing
+        nx, ny, nz = (int(d) for d in fine_dims)
+        ids = np.arange(nx * ny * nz)
+        px = (ids % nx + off) // 2
+        py = ((ids // nx) % ny + off) // 2
+        pz = (ids // (nx * ny) + off) // 2
+        inside = (px < dims[0]) & (py < dims[1]) & (pz < dims[2])
+        covered = np.zeros(nx * ny * nz, dtype=bool)
+        covered[inside] = region[(pz[inside] * dims[1] + py[inside]) * dims[0] + px[inside]]
 
 
 def _near_edges(p, centre: np.ndarray, candidates: np.ndarray, radius: float) -> np.ndarray:
