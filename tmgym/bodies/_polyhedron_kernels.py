@@ -1342,7 +1342,6 @@ def _closest_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals,
         lb = math.sqrt(sx * sx + sy * sy + sz * sz) - spheres[f, 3]
         if lb > 0.0 and lb * lb > best:
             continue
-        a = faces[f, 0]
         b = faces[f, 1]
         c = faces[f, 2]
         cx, cy, cz, feat = closest_point_triangle(x, y, z, vt[a, 0], vt[a, 1], vt[a, 2], vt[b, 0], vt[b, 1],

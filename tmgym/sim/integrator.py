@@ -70,7 +70,8 @@ def dopri5_step(model, piece: int, y0: np.ndarray, f0: np.ndarray, h: float, k: 
     """One step of size h from (y0, f0): writes y1 and f1 = f(y1), returns the scaled error norm.
 
     Every stage takes gravity from ``piece``, the piece of the field chosen for the step (y0 lies on it or within
-    its margin: :func:`tmgym.bodies.kernel.step_piece`), which f0 must come from too (:func:`derivative_on`). k is a (5, 6) work array for stages 2-6; tmp is a (6,) work array.
+    its margin: :func:`tmgym.bodies.kernel.step_piece`), which f0 must come from too (:func:`derivative_on`).
+    k is a (5, 6) work array for stages 2-6; tmp is a (6,) work array.
     The stages are one loop around one inlined field evaluation: a compiled *call* that takes the body's
     model costs a reference-count call per array of it (~0.4 us for a polyhedron, more than its field).
     One call site, not six: several inlined copies in branches trip numba's IR inliner (issue #7802).
