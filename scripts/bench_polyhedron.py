@@ -36,11 +36,11 @@ def load_castalia():
     return Polyhedron.from_file(SHAPE, unit="km", density=3000.0, rotation_period=19 * 3600.0, mean_radius=265.0)
 
 
-def fine_field(mean_radius: float) -> dict:
-    """Exact near terms on a lattice twice as fine as the default, with a near radius that keeps ~1e-4; the coarser
-    levels as far from the surface as the default's (far_margin halved with h_0: clearance far_margin h_k^2 / h_0)."""
-    h0 = mean_radius / 64.0
-    return {"spacing": h0, "near_radius": 3.2 * h0, "far_margin": 0.7}
+def coarse_field(mean_radius: float) -> dict:
+    """Exact near terms on a lattice twice as coarse as the default (the default until 2026-12-17): half the memory,
+    with a near radius that keeps ~1e-4, and the coarser levels as far from the surface as the default's."""
+    h0 = mean_radius / 32.0
+    return {"spacing": h0, "near_radius": 4.7 * h0, "far_margin": 1.4}
 
 
 def _median_time(fn, repeats: int) -> tuple[float, list[float]]:
@@ -174,8 +174,8 @@ def main(argv=None) -> None:
     ap.add_argument("--skip", nargs="*", default=[], choices=["direct", "trajectories", "calls"])
     ap.add_argument("--rtol", type=float, default=None, help="integrator tolerance (default: the simulator's)")
     ap.add_argument("--atol", type=float, default=None)
-    ap.add_argument("--fine", action="store_true",
-                    help="also time the fine exact field (spacing R/64; ~190 MiB, built once in ~5 min)")
+    ap.add_argument("--coarse", action="store_true",
+                    help="also time the coarse exact field (spacing R/32; ~70 MiB, built once in ~2 min)")
     args = ap.parse_args(argv)
     if args.quick:
         args.points, args.sites, args.repeats, args.direct_repeats = 10_000, 6, 3, 2
@@ -189,10 +189,11 @@ def main(argv=None) -> None:
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"tmgym threads {default_threads()}; load average {os.getloadavg()[0]:.1f}")
     castalia = load_castalia()
-    fields = {"Castalia, grid": ("default FieldGridSpec: exact near terms", {}),
+    fields = {"Castalia, grid": ("default FieldGridSpec: exact near terms, spacing R/64", {}),
               "Castalia, smooth grid": ("smooth: FieldGridSpec(near_radius=0)", SMOOTH)}
-    if args.fine:
-        fields["Castalia, fine grid"] = ("fine: spacing R/64, near_radius 3.2 h0", fine_field(castalia.mean_radius))
+    if args.coarse:
+        fields["Castalia, coarse grid"] = ("coarse: spacing R/32, near_radius 4.7 h0",
+                                           coarse_field(castalia.mean_radius))
     for label, kw in fields.values():
         t = time.perf_counter()
         grid = load_or_build(castalia, FieldGridSpec(**kw))

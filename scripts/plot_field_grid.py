@@ -2,7 +2,7 @@
 
     .venv/bin/python scripts/plot_field_grid.py                      # Castalia (../shared/shapes), default field
     .venv/bin/python scripts/plot_field_grid.py --body embedded      # the shipped irregular body
-    .venv/bin/python scripts/plot_field_grid.py --fine --out docs/figures/field_grid_fine.png
+    .venv/bin/python scripts/plot_field_grid.py --coarse --out docs/figures/field_grid_coarse.png
 
 Writes a PNG of the plane z = ``--z`` (m): each point coloured by the level of the cell that serves it (darker:
 finer), cells with exact near terms hatched, the mesh's outline in black.
@@ -36,7 +36,7 @@ def _served(p, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--body", choices=["castalia", "embedded"], default="castalia")
-    ap.add_argument("--fine", action="store_true", help="the fine field of scripts/bench_polyhedron.py")
+    ap.add_argument("--coarse", action="store_true", help="the coarse field of scripts/bench_polyhedron.py")
     ap.add_argument("--z", type=float, default=0.0, help="height of the section plane (m)")
     ap.add_argument("--pixels", type=int, default=500)
     ap.add_argument("--out", type=Path, default=Path("docs/figures/field_grid_levels.png"))
@@ -48,11 +48,11 @@ def main(argv=None) -> None:
     import matplotlib.pyplot as plt
     import trimesh
 
-    from bench_polyhedron import fine_field, load_castalia
+    from bench_polyhedron import coarse_field, load_castalia
     from tmgym.bodies import embedded_irregular
 
     body = load_castalia() if args.body == "castalia" else embedded_irregular()
-    gridded = body.with_field("grid", **(fine_field(body.mean_radius) if args.fine else {}))
+    gridded = body.with_field("grid", **(coarse_field(body.mean_radius) if args.coarse else {}))
     p = gridded.kernel_model().poly
     half = 1.25 * body.bounding_radius
     u = np.linspace(-half, half, args.pixels)
@@ -82,7 +82,7 @@ def main(argv=None) -> None:
     ax.legend(handles, labels, loc="upper right", fontsize=8, framealpha=0.9)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
-    which = "fine" if args.fine else "default"
+    which = "coarse" if args.coarse else "default"
     ax.set_title(f"{body.name}: {which} precomputed field, section z = {args.z:g} m\n"
                  f"{gridded.field_grid.summary().split(', max rel')[0]})", fontsize=9)
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -11,7 +11,7 @@ samples can be read against the disassembly. Then it runs a batch of one-traject
     objdump -D -b binary -m i386:x86-64 --adjust-vma=$(cat /tmp/tmgym-profile/dopri5_step.addr) \\
         /tmp/tmgym-profile/dopri5_step.bin
 
-Bodies: ``ellipsoid`` (nominal), ``smooth``, ``default`` and ``fine`` precomputed fields on Castalia
+Bodies: ``ellipsoid`` (nominal), ``smooth``, ``default`` and ``coarse`` precomputed fields on Castalia
 (see scripts/bench_polyhedron.py). Prints the compiled time per trajectory (no Python overhead).
 It reads private numba attributes (a compiled library's final module): a developer's tool, not API.
 """
@@ -77,11 +77,11 @@ def write_perf_map(entries: list[tuple[int, str]]) -> Path:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("body", choices=["ellipsoid", "smooth", "default", "fine"])
+    ap.add_argument("body", choices=["ellipsoid", "smooth", "default", "coarse"])
     ap.add_argument("--repeats", type=int, default=300, help="copies of each of the 24 releases")
     args = ap.parse_args(argv)
     sys.path.insert(0, str(Path(__file__).resolve().parent))
-    from bench_polyhedron import SMOOTH, _releases, fine_field, load_castalia
+    from bench_polyhedron import SMOOTH, _releases, coarse_field, load_castalia
 
     from tmgym.bodies import Ellipsoid
     from tmgym.sim import simulate_batch
@@ -90,7 +90,7 @@ def main(argv=None) -> None:
         body = Ellipsoid.nominal()
     else:
         castalia = load_castalia()
-        spec = {"smooth": SMOOTH, "default": {}, "fine": fine_field(castalia.mean_radius)}[args.body]
+        spec = {"smooth": SMOOTH, "default": {}, "coarse": coarse_field(castalia.mean_radius)}[args.body]
         body = castalia.with_field("grid", **spec)
     _, _, p0, v0 = _releases(body, 24, 0.1, 100.0)
     simulate_batch(body, p0, v0, 0.1, n_threads=1)  # compile

@@ -614,8 +614,8 @@ def _fig5_castalia(rep: Report, polyhedron_cls) -> None:
 def _castalia_field(body, choice: str):
     """The gravity evaluation for Fig. 5: the cached near-body grid if built ("auto"), else the direct sum.
 
-    Building the grid for Castalia takes ~10 minutes on this machine, longer than the whole report may;
-    once cached (``--castalia-field grid`` builds it) it is ~30x faster and agrees to 1e-4 in |g|.
+    Building the grid for Castalia takes about two minutes on this machine, a large part of the whole report;
+    once cached (``--castalia-field grid`` builds it) it is ~200x faster and agrees to 1e-4 in |g|.
     """
     from tmgym.bodies.field_grid import FieldGridSpec, cache_dir, cache_key
 

@@ -269,6 +269,26 @@ def test_bad_grid_options(body, kw, match):
         FieldGridSpec(**kw).resolved(body)
 
 
+def test_default_options_keep_the_error_law_and_the_far_clearances_at_any_spacing(body):
+    """The error of the exact-term field goes as h_0^3 / near_radius^2, and each coarser level is accurate from a
+    clearance set by its own cell size: the defaults must keep both when only the spacing changes."""
+    r = body.mean_radius
+    default = FieldGridSpec().resolved(body)
+    assert default.spacing == r / 64 and default.near_radius == 3.2 * default.spacing and default.far_margin == 0.7
+    for divisor in (16, 32, 128):
+        spec = FieldGridSpec(spacing=r / divisor).resolved(body)
+        assert spec.spacing**3 / spec.near_radius**2 == pytest.approx(default.spacing**3 / default.near_radius**2)
+        # a coarser level of a given cell size stands as far from the surface as the default's level of that size
+        clearance = {round(lv.h, 6): lv.lo for lv in plan_levels(body, default)[1:]}
+        far = [lv for lv in plan_levels(body, spec)[1:] if round(lv.h, 6) in clearance]
+        assert far
+        for lv in far:  # (at R/128 far_margin sits at its floor 0.5: the levels stand farther, never nearer)
+            assert lv.lo == pytest.approx(clearance[round(lv.h, 6)]) if spec.far_margin > 0.5 \
+                else lv.lo > clearance[round(lv.h, 6)]
+    finest = FieldGridSpec(spacing=r / 1024).resolved(body)  # the floors: a cell half-diagonal, level 1 clear
+    assert finest.near_radius == pytest.approx(0.5 * 3**0.5 * finest.spacing) and finest.far_margin == 0.5
+
+
 SLOTS = [0, 1, 2, 3, 7, 8, 9, 19]  # U, Ux, Uy, Uz, Uxy, Uxz, Uyz, Uxyz in full_field's layout
 
 

@@ -1308,19 +1308,24 @@ def polyhedron_potential(p, x: float, y: float, z: float) -> float:
 @njit(cache=True, inline="always")
 def _closest_in_cell(p, cell, x, y, z):
     """nearest_facet over the cell's near faces (same tie rule); face -1 if none is within sd_cap."""
-    return _closest_listed(p.cell_face_ptr[cell], p.cell_face_ptr[cell + 1], p.cell_faces, p.cell_face_reach,
-                           p.face_spheres, p.faces, p.vertices, p.face_normals, p.sd_cap, x, y, z)
+    return _closest_listed(p, p.cell_face_ptr[cell], p.cell_face_ptr[cell + 1], x, y, z)
 
 
 @njit(cache=True, _nrt=False)
-def _closest_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals, cap, x, y, z):
-    """The search of :func:`_closest_in_cell` over list entries start..stop-1, on plain arrays (measured a
-    little faster in the engine than the same search taking the whole PolyhedronArrays).
+def _closest_listed(p, start, stop, x, y, z):
+    """The search of :func:`_closest_in_cell` over list entries start..stop-1 (within ``p.sd_cap``).
 
     The lists are sorted by distance from the cell centre, so the search stops at the first face whose
     lower bound (``reach``) exceeds the best so far (or the cap); a face's bounding sphere skips it when it
-    cannot win either.
+    cannot win either. (Not inlined, so ``p`` should be the engine's borrowed pointer: tmgym._borrow.)
     """
+    cell_faces = p.cell_faces
+    reach = p.cell_face_reach
+    spheres = p.face_spheres
+    faces = p.faces
+    vt = p.vertices
+    normals = p.face_normals
+    cap = p.sd_cap
     best = cap * cap * (1.0 + 1e-12)
     best_score = -np.inf
     bf = -1
@@ -1395,9 +1400,7 @@ def polyhedron_surface_function(p, x: float, y: float, z: float) -> float:
             stop = p.cell_face_ptr[cell + 1]
             out = cap * sgn  # no face within the cap of this cell, or none nearer than the cap
             if stop > start:
-                out = _signed_listed(start, stop, p.cell_faces, p.cell_face_reach, p.face_spheres, p.faces,
-                                     p.vertices, p.face_normals, p.vertex_pseudo, p.edge_pseudo, p.face_edges,
-                                     cap, sgn, x, y, z)
+                out = _signed_listed(p, start, stop, sgn, x, y, z)
                 use_bvh = math.isnan(out)  # none within the cap in a cell that may straddle the surface
         elif x * x + y * y + z * z > (p.grid_bound + cap) ** 2:
             out = cap
@@ -1411,17 +1414,15 @@ def polyhedron_surface_function(p, x: float, y: float, z: float) -> float:
 
 
 @njit(cache=True, _nrt=False)
-def _signed_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals, vertex_pseudo, edge_pseudo,
-                   face_edges, cap, sgn, x, y, z) -> float:
-    """Signed distance from a cell's list (see :func:`_closest_listed`); cap * sgn when no face is within the
+def _signed_listed(p, start, stop, sgn, x, y, z) -> float:
+    """Signed distance from a cell's list (see :func:`_closest_listed`); sd_cap * sgn when no face is within the
     cap, NaN when that leaves the side unknown (sgn == 0)."""
-    f, cx, cy, cz, feat, d2 = _closest_listed(start, stop, cell_faces, reach, spheres, faces, vt, normals, cap,
-                                              x, y, z)
+    f, cx, cy, cz, feat, d2 = _closest_listed(p, start, stop, x, y, z)
     if f < 0:
-        return cap * sgn if sgn != 0 else math.nan
+        return p.sd_cap * sgn if sgn != 0 else math.nan
     if d2 == 0.0:
         return 0.0
-    nx, ny, nz = _feature_normal(normals, faces, vertex_pseudo, edge_pseudo, face_edges, f, feat)
+    nx, ny, nz = _feature_normal(p.face_normals, p.faces, p.vertex_pseudo, p.edge_pseudo, p.face_edges, f, feat)
     d = math.sqrt(d2)
     return d if (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0 else -d
 

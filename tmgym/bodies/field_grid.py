@@ -86,12 +86,13 @@ LATTICE_SHIFT = 0.1234567
 class FieldGridSpec:
     """Options of the precomputed field. Lengths in metres; None picks a default from the body.
 
-    spacing: level-0 lattice spacing h_0 (default mean_radius / 32). near_radius: faces this close
-    to a level-0 cell centre are summed exactly at run time (default 4.7 h_0: max error ~1e-4; the
-    error goes as h_0^3 / near_radius^2, so spacing = R/64 with near_radius = 3.2 h_0 and far_margin = 0.7 is as
-    accurate and about twice as fast per trajectory, at twice the memory and about the same build time);
+    spacing: level-0 lattice spacing h_0 (default mean_radius / 64). near_radius: faces this close
+    to a level-0 cell centre are summed exactly at run time (default 3.2 h_0 sqrt(64 h_0 / R), at least the
+    cell half-diagonal: 3.2 h_0 at the default spacing, 4.5 h_0 at R/32). The error goes as h_0^3 / near_radius^2,
+    so the default keeps it near 1e-4 at any spacing: measured 5.8e-5 (R/64) and 8.5e-5 (R/32 with 4.7 h_0) at
+    random flight points; spacing = R/32 takes half the memory and ~3x the time per trajectory (docs/benchmarks.md).
     0 selects the *smooth* field instead: no exact terms, one interpolant shared by neighbouring
-    cells and continued smoothly below the surface — several times faster per call and with fewer
+    cells and continued smoothly below the surface — faster per call and with fewer
     integration steps, but off by up to ~6e-3 within a metre of sharp mesh edges (docs/benchmarks.md).
     distance_cap: with near_radius = 0, the surface function is the exact signed distance up to this
     far from the surface and clamped beyond (default 3 h_0); with exact near terms it is set to
@@ -101,8 +102,8 @@ class FieldGridSpec:
     surface level 0 reaches (default h_0 / 4). near_clearance: level-0 cells whose every point is this far
     above the surface interpolate the full field, without near terms (default 1.5 h_0). far_margin,
     far_growth: clearance of the coarser levels from the surface, far_margin h_k (h_k / h_0)^far_growth
-    (default 1.4 h_k^2 / h_0: 2.8 h_1, 5.6 h_2, ...; a finer h_0 with the same clearances takes a
-    proportionally smaller far_margin). max_height: how far above the
+    (default far_growth 1 and far_margin 0.7 (64 h_0 / R)^far_growth, at least 2^-far_growth: the same clearance
+    for cells of a given size at any h_0, 46 m for cells of R/16 and 185 m for cells of R/8 at R = 265 m). max_height: how far above the
     surface the grid reaches (default 1.2 mean radii); beyond it the direct sum is used.
     verify_points: random points at which the build measures its error. cache: read and write the
     disk cache (``$TMGYM_CACHE_DIR`` or ``~/.cache/tmgym``).
@@ -113,7 +114,7 @@ class FieldGridSpec:
     distance_cap: float | None = None
     inner_depth: float | None = None
     near_clearance: float | None = None
-    far_margin: float = 1.4
+    far_margin: float | None = None
     far_growth: float = 1.0
     max_height: float | None = None
     verify_points: int = 4000
@@ -121,8 +122,10 @@ class FieldGridSpec:
 
     def resolved(self, body: "Polyhedron") -> "FieldGridSpec":
         """The spec with every default filled in and every value checked (ValueError names the option)."""
-        h0 = body.mean_radius / 32.0 if self.spacing is None else _positive(self.spacing, "spacing")
-        rn = 4.7 * h0 if self.near_radius is None else float(self.near_radius)
+        r = body.mean_radius
+        h0 = r / 64.0 if self.spacing is None else _positive(self.spacing, "spacing")
+        rn = max(3.2 * h0 * math.sqrt(64.0 * h0 / r), _SQRT3_2 * h0) if self.near_radius is None \
+            else float(self.near_radius)
         if not (math.isfinite(rn) and (rn == 0.0 or rn >= _SQRT3_2 * h0)):
             raise ValueError(f"near_radius must be 0 (smooth field) or at least the cell half-diagonal "
                              f"{_SQRT3_2 * h0:.4g} m, got {self.near_radius!r}")
@@ -138,7 +141,9 @@ class FieldGridSpec:
         top = 1.2 * body.mean_radius if self.max_height is None else _positive(self.max_height, "max_height")
         if not (math.isfinite(self.far_growth) and 0.0 <= self.far_growth <= 1.0):
             raise ValueError(f"far_growth must lie in [0, 1], got {self.far_growth!r}")
-        if not (math.isfinite(self.far_margin) and self.far_margin * 2.0**self.far_growth >= 1.0):
+        fm = max(0.7 * (64.0 * h0 / r) ** self.far_growth, 2.0 ** -self.far_growth) if self.far_margin is None \
+            else float(self.far_margin)
+        if not (math.isfinite(fm) and fm * 2.0**self.far_growth >= 1.0):
             raise ValueError(f"far_margin must be a number >= 2**-far_growth = {2.0 ** -self.far_growth:.3g} (level 1 "
                              f"at least one of its cells clear of the surface), got {self.far_margin!r}")
         nc = 1.5 * h0 if self.near_clearance is None else float(self.near_clearance)
@@ -148,7 +153,7 @@ class FieldGridSpec:
             raise ValueError(f"verify_points must be an integer >= 0, got {self.verify_points!r}")
         if h0 > body.bounding_radius:
             raise ValueError(f"spacing must be below the bounding radius {body.bounding_radius:.6g} m, got {h0!r}")
-        return FieldGridSpec(spacing=h0, near_radius=rn, distance_cap=cap, inner_depth=din, far_margin=float(self.far_margin),
+        return FieldGridSpec(spacing=h0, near_radius=rn, distance_cap=cap, inner_depth=din, far_margin=fm,
                              far_growth=float(self.far_growth), max_height=top, verify_points=self.verify_points,
                              cache=self.cache, near_clearance=nc)
 
