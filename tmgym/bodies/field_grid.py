@@ -93,7 +93,7 @@ class FieldGridSpec:
     random flight points; spacing = R/32 takes half the memory and ~3x the time per trajectory (docs/benchmarks.md).
     0 selects the *smooth* field instead: no exact terms, one interpolant shared by neighbouring
     cells and continued smoothly below the surface — faster per call and with fewer
-    integration steps, but off by up to ~6e-3 within a metre of sharp mesh edges (docs/benchmarks.md).
+    integration steps, but off by up to ~2e-3 (R/64; ~5e-3 at R/32) within a metre of sharp mesh edges.
     distance_cap: with near_radius = 0, the surface function is the exact signed distance up to this
     far from the surface and clamped beyond (default 3 h_0); with exact near terms it is set to
     near_radius - h_0 sqrt(3)/2 and may not be given. The grid never uses more than the clearance
