@@ -6,7 +6,8 @@
    Castalia with the precomputed field, vs the same release on the nominal ellipsoid (and with the
    direct field, for reference). Single thread, medians over sites and repeats.
 3. Per-call cost of gravity and of the surface function near the surface.
-4. The precomputed field: build time, size, and its error against the direct sum.
+4. The precomputed field: build time, size, and its error against the direct sum, at the build's own points and
+   at ``--error-points`` independent flight points (another seed).
 
     .venv/bin/python scripts/bench_polyhedron.py            # full (100,000 points, 24 sites)
     .venv/bin/python scripts/bench_polyhedron.py --quick    # smaller sizes, for a smoke run
@@ -174,17 +175,19 @@ def main(argv=None) -> None:
     ap.add_argument("--skip", nargs="*", default=[], choices=["direct", "trajectories", "calls"])
     ap.add_argument("--rtol", type=float, default=None, help="integrator tolerance (default: the simulator's)")
     ap.add_argument("--atol", type=float, default=None)
+    ap.add_argument("--error-points", type=int, default=20_000,
+                    help="independent random flight points (seed 777) at which each field's error is measured")
     ap.add_argument("--coarse", action="store_true",
                     help="also time the coarse exact field (spacing R/32; ~70 MiB, built once in ~2 min)")
     args = ap.parse_args(argv)
     if args.quick:
-        args.points, args.sites, args.repeats, args.direct_repeats = 10_000, 6, 3, 2
+        args.points, args.sites, args.repeats, args.direct_repeats, args.error_points = 10_000, 6, 3, 2, 2_000
     if not SHAPE.is_file():
         raise SystemExit(f"needs the Castalia shape model at {SHAPE}")
 
     from tmgym._parallel import default_threads
     from tmgym.bodies import Ellipsoid
-    from tmgym.bodies.field_grid import FieldGridSpec, load_or_build
+    from tmgym.bodies.field_grid import FieldGridSpec, load_or_build, measure_error, sample_flight_points
 
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPUs, "
           f"tmgym threads {default_threads()}; load average {os.getloadavg()[0]:.1f}")
@@ -200,6 +203,14 @@ def main(argv=None) -> None:
         t_grid = time.perf_counter() - t
         print(f"\n### Precomputed field (Castalia, {label})\n\n{grid.summary()}\n"
               f"load_or_build here: {t_grid:.1f} s; errors vs the direct sum: {grid.errors}", flush=True)
+        if args.error_points > 0:
+            spec = grid.spec
+            pts = sample_flight_points(castalia, args.error_points, spec.max_height, spec.inner_depth, seed=777)
+            err = measure_error(castalia, grid, args.error_points, pts)
+            print(f"at {args.error_points} independent flight points (seed 777): max rel. error of g "
+                  f"{err['g_rel_max']:.3g} (outside the body {err['g_rel_max_outside']:.3g}, below the surface "
+                  f"{err['g_rel_max_inside']:.3g}, on a neighbouring cell {err['g_rel_max_outside_neighbour']:.3g}), "
+                  f"median {err['g_rel_median']:.2g}; of U {err['u_rel_max']:.3g}", flush=True)
     fielded = {name: castalia.with_field("grid", **kw) for name, (_, kw) in fields.items()}
 
     if "direct" not in args.skip:

@@ -89,11 +89,12 @@ class FieldGridSpec:
     spacing: level-0 lattice spacing h_0 (default mean_radius / 64). near_radius: faces this close
     to a level-0 cell centre are summed exactly at run time (default 3.2 h_0 sqrt(64 h_0 / R), at least the
     cell half-diagonal: 3.2 h_0 at the default spacing, 4.5 h_0 at R/32). The error goes as h_0^3 / near_radius^2,
-    so the default keeps it near 1e-4 at any spacing: measured 5.8e-5 (R/64) and 8.5e-5 (R/32 with 4.7 h_0) at
-    random flight points; spacing = R/32 takes half the memory and ~3x the time per trajectory (docs/benchmarks.md).
+    so the default keeps it near 1e-4 at any spacing: measured 7.2e-5 (R/64) and 9.0e-5 (R/32 with 4.7 h_0) at
+    20,000 random flight points; spacing = R/32 takes half the memory and ~3x the time per trajectory
+    (docs/benchmarks.md).
     0 selects the *smooth* field instead: no exact terms, one interpolant shared by neighbouring
     cells and continued smoothly below the surface — faster per call and with fewer
-    integration steps, but off by up to ~2e-3 (R/64; ~5e-3 at R/32) within a metre of sharp mesh edges.
+    integration steps, but off by up to ~3e-3 (R/64; ~5e-3 at R/32) within a metre of sharp mesh edges.
     distance_cap: with near_radius = 0, the surface function is the exact signed distance up to this
     far from the surface and clamped beyond (default 3 h_0); with exact near terms it is set to
     near_radius - h_0 sqrt(3)/2 and may not be given. The grid never uses more than the clearance
