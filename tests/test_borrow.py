@@ -58,7 +58,7 @@ def test_inner_tables_become_stack_references_with_the_same_values():
 
 
 @njit(cache=False)
-def _gravity_of(m, pts):
+def _gravity(m, pts):
     out = np.empty((pts.shape[0], 3))
     for i in range(pts.shape[0]):
         gx, gy, gz = K.gravity(m, pts[i, 0], pts[i, 1], pts[i, 2])
@@ -68,18 +68,10 @@ def _gravity_of(m, pts):
     return out
 
 
-@njit(cache=False)
-def _gravity(model, pts, borrow):  # the borrowed model has another type (inner tables by pointer): two calls
-    if borrow:
-        return _gravity_of(borrowed(model), pts)
-    return _gravity_of(model, pts)
-
-
 def test_body_kernels_agree_bit_for_bit():
     rng = np.random.default_rng(3)
     for body in (Ellipsoid.nominal(), embedded_irregular()):
         pts = rng.normal(size=(50, 3)) * 2.0 * body.bounding_radius
-        owned = _gravity(body.kernel_model(), pts, False)
+        owned = _gravity(body.kernel_model(), pts)
         assert np.all(np.isfinite(owned))
-        assert np.array_equal(_gravity(body.kernel_model(), pts, True), owned)
-        assert np.array_equal(body.acceleration(pts), owned)  # the library's fill loop borrows too
+        assert np.array_equal(body.acceleration(pts), owned)  # the library's fill loop borrows (tables by pointer)
