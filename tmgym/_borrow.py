@@ -75,12 +75,12 @@ def _strip(context, builder, ty, value, top: bool):
         return arr._getvalue()
     if not isinstance(ty, types.BaseTuple):
         return value
-    out = cgutils.get_null_value(context.get_value_type(_borrowed_type(ty, True)))
+    inner = _borrowed_type(ty, True)
+    out = cgutils.get_null_value(context.get_value_type(inner))
     for i, member in enumerate(ty.types):
         out = builder.insert_value(out, _strip(context, builder, member, builder.extract_value(value, i), False), i)
     if top or not isinstance(ty, types.BaseNamedTuple):
         return out
-    inner = _borrowed_type(ty, True)
     return cgutils.alloca_once_value(builder, context.data_model_manager[inner].as_data(builder, out))
 
 

@@ -104,8 +104,8 @@ class FieldGridSpec:
     above the surface interpolate the full field, without near terms (default 1.5 h_0). far_margin,
     far_growth: clearance of the coarser levels from the surface, far_margin h_k (h_k / h_0)^far_growth
     (default far_growth 1 and far_margin 0.7 (64 h_0 / R)^far_growth, at least 2^-far_growth: the same clearance
-    for cells of a given size at any h_0, 46 m for cells of R/16 and 185 m for cells of R/8 at R = 265 m). max_height: how far above the
-    surface the grid reaches (default 1.2 mean radii); beyond it the direct sum is used.
+    for cells of a given size at any h_0, 46 m for cells of R/16 and 185 m for cells of R/8 at R = 265 m).
+    max_height: how far above the surface the grid reaches (default 1.2 mean radii); beyond it the direct sum is used.
     verify_points: random points at which the build measures its error. cache: read and write the
     disk cache (``$TMGYM_CACHE_DIR`` or ``~/.cache/tmgym``).
     """
@@ -123,9 +123,10 @@ class FieldGridSpec:
 
     def resolved(self, body: "Polyhedron") -> "FieldGridSpec":
         """The spec with every default filled in and every value checked (ValueError names the option)."""
-        r = body.mean_radius
-        h0 = r / 64.0 if self.spacing is None else _positive(self.spacing, "spacing")
-        rn = max(3.2 * h0 * math.sqrt(64.0 * h0 / r), _SQRT3_2 * h0) if self.near_radius is None \
+        h_default = body.mean_radius / 64.0
+        h0 = h_default if self.spacing is None else _positive(self.spacing, "spacing")
+        coarseness = h0 / h_default  # the measured defaults below hold at h_default and scale from there
+        rn = max(3.2 * h0 * math.sqrt(coarseness), _SQRT3_2 * h0) if self.near_radius is None \
             else float(self.near_radius)
         if not (math.isfinite(rn) and (rn == 0.0 or rn >= _SQRT3_2 * h0)):
             raise ValueError(f"near_radius must be 0 (smooth field) or at least the cell half-diagonal "
@@ -142,7 +143,7 @@ class FieldGridSpec:
         top = 1.2 * body.mean_radius if self.max_height is None else _positive(self.max_height, "max_height")
         if not (math.isfinite(self.far_growth) and 0.0 <= self.far_growth <= 1.0):
             raise ValueError(f"far_growth must lie in [0, 1], got {self.far_growth!r}")
-        fm = max(0.7 * (64.0 * h0 / r) ** self.far_growth, 2.0 ** -self.far_growth) if self.far_margin is None \
+        fm = max(0.7 * coarseness**self.far_growth, 2.0**-self.far_growth) if self.far_margin is None \
             else float(self.far_margin)
         if not (math.isfinite(fm) and fm * 2.0**self.far_growth >= 1.0):
             raise ValueError(f"far_margin must be a number >= 2**-far_growth = {2.0 ** -self.far_growth:.3g} (level 1 "
