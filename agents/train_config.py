@@ -16,7 +16,9 @@ from typing import Any, Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from tmgym.config_types import Flag, Integer, OptionalReal, Real, describe_validation_error, is_real_number
 from tmgym.envs.config import PROJECT_ROOT, TMReleaseConfig, load_config, resolve_path
+from tmgym.yaml_io import read_yaml
 
 TRAIN_CONFIG_DIR = PROJECT_ROOT / "configs" / "train"
 
@@ -39,10 +41,10 @@ class EnvSpec(_Strict):
 class PolicyKwargs(_Strict):
     """The MLP actor-critic (stable-baselines3 ``policy_kwargs``)."""
 
-    net_arch: list[int] = Field(default_factory=lambda: [64, 64], min_length=1)
+    net_arch: list[Integer] = Field(default_factory=lambda: [64, 64], min_length=1)
     activation_fn: Literal["tanh", "relu"] = "tanh"
-    log_std_init: float = Field(-1.0, ge=-5.0, le=1.0, description="initial log std of the Gaussian, action units")
-    ortho_init: bool = True
+    log_std_init: Real = Field(-1.0, ge=-5.0, le=1.0, description="initial log std of the Gaussian, action units")
+    ortho_init: Flag = True
 
     @field_validator("net_arch")
     @classmethod
@@ -62,34 +64,42 @@ class PolicyKwargs(_Strict):
 class NormalizeConfig(_Strict):
     """VecNormalize settings (statistics are saved beside the model as vecnormalize.pkl)."""
 
-    norm_obs: bool = True
-    norm_reward: bool = True
-    clip_obs: float = Field(10.0, gt=0.0)
-    clip_reward: float = Field(10.0, gt=0.0)
+    norm_obs: Flag = True
+    norm_reward: Flag = True
+    clip_obs: Real = Field(10.0, gt=0.0)
+    clip_reward: Real = Field(10.0, gt=0.0)
 
 
 class EvalConfig(_Strict):
     """Periodic evaluation (EvalCallback) on the held-out sites, with the same seed every time."""
 
-    eval_freq: int = Field(50_000, ge=0, description="environment steps between evaluations (0: none)")
-    n_eval_episodes: int = Field(1024, ge=1)
-    n_envs: int = Field(256, ge=1)
+    eval_freq: Integer = Field(50_000, ge=0, description="environment steps between evaluations (0: none)")
+    n_eval_episodes: Integer = Field(1024, ge=1)
+    n_envs: Integer = Field(256, ge=1)
     split: Literal["all", "train", "heldout"] = "heldout"
-    seed: int = Field(1_000_000, ge=0, description="the evaluation episodes' seed (identical every evaluation)")
+    seed: Integer = Field(1_000_000, ge=0, description="the evaluation episodes' seed (identical every evaluation)")
 
 
 class CheckpointConfig(_Strict):
-    save_freq: int = Field(100_000, ge=1, description="environment steps between checkpoints")
-    keep: int = Field(3, ge=1, description="checkpoints kept (the oldest are deleted)")
+    save_freq: Integer = Field(100_000, ge=1, description="environment steps between checkpoints")
+    keep: Integer = Field(3, ge=1, description="checkpoints kept (the oldest are deleted)")
 
 
 def _learning_rate(v: Any) -> Union[float, str]:
+    """A rate in (0, 1] or ``"lin_<rate>"`` (a linear schedule from that rate to 0)."""
+    allowed = "a number in (0, 1] or 'lin_<number>' (a linear schedule)"
     if isinstance(v, str):
-        if not v.startswith("lin_"):
-            raise ValueError(f"learning_rate must be a number or 'lin_<number>', got {v!r}")
-        rate = float(v[4:])
-    else:
+        try:
+            rate = float(v[4:]) if v.startswith("lin_") else None
+        except ValueError:
+            rate = None
+        if rate is None:
+            raise ValueError(f"learning_rate must be {allowed}, got {v!r}")
+    elif is_real_number(v):
         rate = float(v)
+        v = rate
+    else:
+        raise ValueError(f"learning_rate must be {allowed}, got {v!r} ({type(v).__name__})")
     if not 0.0 < rate <= 1.0:
         raise ValueError(f"learning_rate must lie in (0, 1], got {v!r}")
     return v
@@ -100,26 +110,26 @@ class TrainConfig(_Strict):
 
     algo: Literal["ppo"] = "ppo"
     env: EnvSpec = Field(default_factory=EnvSpec)
-    seed: int = Field(0, ge=0)
-    n_timesteps: int = Field(ge=1, description="environment steps (= episodes: one release each)")
-    n_envs: int = Field(256, ge=1, description="episodes per batched step (TMReleaseSB3VecEnv)")
+    seed: Integer = Field(0, ge=0)
+    n_timesteps: Integer = Field(ge=1, description="environment steps (= episodes: one release each)")
+    n_envs: Integer = Field(256, ge=1, description="episodes per batched step (TMReleaseSB3VecEnv)")
     policy: Literal["MlpPolicy"] = "MlpPolicy"
     policy_kwargs: PolicyKwargs = Field(default_factory=PolicyKwargs)
     normalize: NormalizeConfig = Field(default_factory=NormalizeConfig)
-    n_steps: int = Field(8, ge=1)
-    batch_size: int = Field(512, ge=2)
-    n_epochs: int = Field(10, ge=1)
+    n_steps: Integer = Field(8, ge=1)
+    batch_size: Integer = Field(512, ge=2)
+    n_epochs: Integer = Field(10, ge=1)
     learning_rate: Union[float, str] = 3e-4
-    gamma: float = Field(0.0, ge=0.0, le=1.0, description="every episode is one step, so the return is the reward")
-    gae_lambda: float = Field(0.95, ge=0.0, le=1.0)
-    clip_range: float = Field(0.2, gt=0.0, le=1.0)
-    ent_coef: float = Field(0.0, ge=0.0)
-    vf_coef: float = Field(0.5, ge=0.0)
-    max_grad_norm: float = Field(0.5, gt=0.0)
-    target_kl: float | None = Field(None, gt=0.0)
+    gamma: Real = Field(0.0, ge=0.0, le=1.0, description="every episode is one step, so the return is the reward")
+    gae_lambda: Real = Field(0.95, ge=0.0, le=1.0)
+    clip_range: Real = Field(0.2, gt=0.0, le=1.0)
+    ent_coef: Real = Field(0.0, ge=0.0)
+    vf_coef: Real = Field(0.5, ge=0.0)
+    max_grad_norm: Real = Field(0.5, gt=0.0)
+    target_kl: OptionalReal = Field(None, gt=0.0)
     eval: EvalConfig = Field(default_factory=EvalConfig)
     checkpoint: CheckpointConfig = Field(default_factory=CheckpointConfig)
-    torch_threads: int = Field(1, ge=1, description="torch intra-op threads (1 is fastest for small MLPs)")
+    torch_threads: Integer = Field(1, ge=1, description="torch intra-op threads (1 is fastest for small MLPs)")
 
     @field_validator("learning_rate", mode="before")
     @classmethod
@@ -168,7 +178,8 @@ def _train_file(name: str | Path) -> Path:
 def load_train_config(config: "str | Path | dict[str, Any] | TrainConfig", **overrides: Any) -> TrainConfig:
     """A validated TrainConfig from a configs/train name, a YAML path or a dict, with top-level overrides.
 
-    Raises ValueError naming the offending key (unknown keys, values out of range).
+    Raises ValueError naming the offending key (unknown keys, values out of range or of the wrong type),
+    or the file, line and column of a YAML file that cannot be read.
     """
     source = "config"
     if isinstance(config, TrainConfig):
@@ -178,15 +189,16 @@ def load_train_config(config: "str | Path | dict[str, Any] | TrainConfig", **ove
     else:
         path = _train_file(config)
         source = str(path)
-        data = yaml.safe_load(path.read_text()) or {}
-        if not isinstance(data, dict):
-            raise ValueError(f"{source}: the top level must be a mapping of training-config keys")
+        data = read_yaml(path, mapping=True, what="training-config keys")
     data.update({k: v for k, v in overrides.items() if v is not None})
     try:
         cfg = TrainConfig.model_validate(data)
     except ValidationError as exc:
-        raise ValueError(f"invalid training config ({source}):\n{exc}") from exc
-    cfg.env_config()  # the environment part must validate too
+        raise ValueError(f"invalid training config ({source}): {describe_validation_error(exc)}") from None
+    try:
+        cfg.env_config()  # the environment part must validate too
+    except ValueError as exc:
+        raise ValueError(f"invalid training config ({source}): env: {exc}") from None
     return cfg
 
 

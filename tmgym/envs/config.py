@@ -3,8 +3,9 @@
 A config comes from a YAML file in ``configs/envs/`` (or a dict, or nothing: the nominal
 defaults) with keyword overrides merged on top, e.g.
 ``gymnasium.make("tmgym/TMRelease-v0", config="castalia", split="heldout", restitution=[0.05, 0.5])``.
-Every key is a field below; an unknown key, a value out of its range or an empty site list is
-refused with a ValueError that names it. See docs/environment.md for the table of keys.
+Every key is a field below; an unknown key, a value out of its range or of the wrong type (a
+bool or a string for a number), an empty site list or a malformed YAML file is refused with a
+ValueError that names it (the file and line for YAML). See docs/environment.md for the table of keys.
 """
 
 from __future__ import annotations
@@ -14,10 +15,11 @@ import warnings
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from ..bodies.base import Body
+from ..config_types import Integer, Real, describe_validation_error, is_real_number
+from ..yaml_io import read_yaml
 
 PROJECT_ROOT = Path(__file__).resolve().parents[2]
 ENV_CONFIG_DIR = PROJECT_ROOT / "configs" / "envs"
@@ -41,14 +43,13 @@ class _Strict(BaseModel):
 
 
 def _interval(value: Any, name: str) -> tuple[float, float]:
-    """A number (pinned) or a [low, high] pair as a (low, high) tuple."""
-    if isinstance(value, (int, float)) and not isinstance(value, bool):
+    """A number (pinned) or a [low, high] pair as a (low, high) tuple (bools and strings refused)."""
+    if is_real_number(value):
         return (float(value), float(value))
     if isinstance(value, (list, tuple)) and len(value) == 2:
-        try:
-            lo, hi = float(value[0]), float(value[1])
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a number or a [low, high] pair of numbers, got {value!r}") from None
+        if not all(is_real_number(v) for v in value):
+            raise ValueError(f"{name} must be a number or a [low, high] pair of numbers, got {value!r}")
+        lo, hi = float(value[0]), float(value[1])
         if lo > hi:
             raise ValueError(f"{name} must be [low, high] with low <= high, got {list(value)}")
         return (lo, hi)
@@ -56,23 +57,23 @@ def _interval(value: Any, name: str) -> tuple[float, float]:
 
 
 class _SplitMixin(_Strict):
-    holdout_fraction: float = Field(0.2, ge=0.0, lt=1.0, description="share of the sites held out from training")
-    split_seed: int = Field(0, ge=0, description="seed of the train/held-out permutation (not the episode seed)")
+    holdout_fraction: Real = Field(0.2, ge=0.0, lt=1.0, description="share of the sites held out from training")
+    split_seed: Integer = Field(0, ge=0, description="seed of the train/held-out permutation (not the episode seed)")
 
 
 class FixedSite(_Strict):
     """One site (planetocentric degrees)."""
 
     kind: Literal["fixed"] = "fixed"
-    lat_deg: float = Field(ge=-90.0, le=90.0)
-    lon_deg: float = Field(ge=-360.0, le=360.0)
+    lat_deg: Real = Field(ge=-90.0, le=90.0)
+    lon_deg: Real = Field(ge=-360.0, le=360.0)
 
 
 class SiteList(_SplitMixin):
     """An explicit list of [lat_deg, lon_deg] sites."""
 
     kind: Literal["list"] = "list"
-    sites: list[tuple[float, float]] = Field(min_length=1)
+    sites: list[tuple[Real, Real]] = Field(min_length=1)
 
     @field_validator("sites")
     @classmethod
@@ -84,7 +85,7 @@ class UniformSites(_SplitMixin):
     """A Fibonacci lattice of ``n_sites`` over the whole surface, drawn area-uniformly (or per direction)."""
 
     kind: Literal["uniform"] = "uniform"
-    n_sites: int = Field(1000, ge=1, le=1_000_000)
+    n_sites: Integer = Field(1000, ge=1, le=1_000_000)
     weighting: Literal["area", "direction"] = "area"
 
 
@@ -95,9 +96,9 @@ class BoxSites(_SplitMixin):
     """
 
     kind: Literal["box"] = "box"
-    lat_deg: tuple[float, float]
-    lon_deg: tuple[float, float]
-    n_sites: int = Field(200, ge=1, le=1_000_000)
+    lat_deg: tuple[Real, Real]
+    lon_deg: tuple[Real, Real]
+    n_sites: Integer = Field(200, ge=1, le=1_000_000)
     weighting: Literal["area", "direction"] = "area"
 
     @field_validator("lat_deg")
@@ -155,8 +156,8 @@ class NoiseConfig(_Strict):
     """
 
     distribution: Literal["gaussian", "uniform", "none"] = "gaussian"
-    position_std_m: float = Field(10.0, ge=0.0)
-    velocity_std_mps: float = Field(0.01, ge=0.0)
+    position_std_m: Real = Field(10.0, ge=0.0)
+    velocity_std_mps: Real = Field(0.01, ge=0.0)
 
     @property
     def enabled(self) -> bool:
@@ -167,13 +168,13 @@ class RewardConfig(_Strict):
     """reward = -(time_weight * settling_time / time_scale_s + miss_weight * miss / miss_scale_m),
     or minus the penalty of an escape, a time-out or a release point inside the body."""
 
-    time_weight: float = Field(1.0, ge=0.0)
-    miss_weight: float = Field(1.0, ge=0.0)
-    time_scale_s: float = Field(600.0, gt=0.0)
-    miss_scale_m: float = Field(10.0, gt=0.0)
-    escape_penalty: float = Field(20.0, ge=0.0)
-    timeout_penalty: float = Field(20.0, ge=0.0)
-    invalid_penalty: float = Field(20.0, ge=0.0)
+    time_weight: Real = Field(1.0, ge=0.0)
+    miss_weight: Real = Field(1.0, ge=0.0)
+    time_scale_s: Real = Field(600.0, gt=0.0)
+    miss_scale_m: Real = Field(10.0, gt=0.0)
+    escape_penalty: Real = Field(20.0, ge=0.0)
+    timeout_penalty: Real = Field(20.0, ge=0.0)
+    invalid_penalty: Real = Field(20.0, ge=0.0)
 
 
 class RewardCliffWarning(UserWarning):
@@ -205,9 +206,9 @@ class TMReleaseConfig(_Strict):
     sites: SitesConfig = Field(default_factory=UniformSites)
     split: Literal["all", "train", "heldout"] = "all"
     restitution: tuple[float, float] = (0.1, 0.1)
-    friction: float = Field(0.0, ge=0.0)
-    scale_height: float = Field(0.02, gt=0.0, description="settling threshold on the rebound apex (m)")
-    max_time: float = Field(12000.0, gt=0.0, description="simulated-time limit per episode (s); see the class "
+    friction: Real = Field(0.0, ge=0.0)
+    scale_height: Real = Field(0.02, gt=0.0, description="settling threshold on the rebound apex (m)")
+    max_time: Real = Field(12000.0, gt=0.0, description="simulated-time limit per episode (s); see the class "
                             "docstring for why 12,000 s")
     release: ReleaseConfig = Field(default_factory=ReleaseConfig)
     noise: NoiseConfig = Field(default_factory=NoiseConfig)
@@ -288,7 +289,8 @@ def load_config(config: "str | Path | dict[str, Any] | TMReleaseConfig | None" =
     """Build a validated :class:`TMReleaseConfig` from a variant name, a YAML path, a dict or a config,
     with keyword ``overrides`` (the same keys) merged on top.
 
-    Raises ValueError naming the offending key for unknown keys, out-of-range values and empty site lists.
+    Raises ValueError naming the offending key for unknown keys, values out of range or of the wrong
+    type and empty site lists, and naming the file, line and column for a YAML file that cannot be read.
     """
     source = "config"
     if config is None:
@@ -304,10 +306,7 @@ def load_config(config: "str | Path | dict[str, Any] | TMReleaseConfig | None" =
     elif isinstance(config, (str, Path)):
         path = _config_file(config)
         source = str(path)
-        with open(path) as fh:
-            data = yaml.safe_load(fh) or {}
-        if not isinstance(data, dict):
-            raise ValueError(f"{source}: the top level must be a mapping of config keys")
+        data = read_yaml(path, mapping=True, what="environment-config keys")
     else:
         raise ValueError(f"config must be a variant name, a YAML path, a dict or a TMReleaseConfig, "
                          f"got {type(config).__name__}")
@@ -315,4 +314,4 @@ def load_config(config: "str | Path | dict[str, Any] | TMReleaseConfig | None" =
     try:
         return TMReleaseConfig.model_validate(data)
     except ValidationError as exc:
-        raise ValueError(f"invalid environment config ({source}):\n{exc}") from exc
+        raise ValueError(f"invalid environment config ({source}): {describe_validation_error(exc)}") from None
