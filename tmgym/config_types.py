@@ -18,7 +18,7 @@ import numpy as np
 from pydantic import BeforeValidator, ValidationError
 
 __all__ = ["Real", "OptionalReal", "Integer", "Flag", "describe_validation_error", "real_number",
-           "integer_number", "is_real_number"]
+           "integer_number", "is_real_number", "real_array"]
 
 
 def _type_text(value: Any) -> str:
@@ -74,6 +74,40 @@ def integer_number(value: Any, name: str) -> int:
         return _integer(value)
     except ValueError as exc:
         raise ValueError(f"{name} {exc}") from None
+
+
+_KIND_NAMES = {"b": "bool", "c": "complex", "U": "str", "S": "bytes", "O": "object", "M": "datetime",
+               "m": "timedelta", "V": "void"}
+
+
+def _holds_a_bool(value: Any) -> bool:
+    """True if a (nested) list or tuple holds a bool, which np.asarray turns silently into 0.0 or 1.0."""
+    return any(isinstance(x, (bool, np.bool_)) for x in np.asarray(value, dtype=object).flat)
+
+
+def real_array(value: Any, allowed: str) -> np.ndarray:
+    """``value`` (an int or float array, a number, or a nested list of ints and floats) as float64.
+
+    Anything else - bool or complex dtypes, strings, None, a bool inside a list - raises
+    ValueError with ``allowed`` (which should name the argument and what it takes) and what was given.
+    """
+    if isinstance(value, np.ndarray):
+        arr = value
+    else:
+        try:
+            arr = np.asarray(value)
+        except (TypeError, ValueError):  # ragged nesting and the like
+            raise ValueError(f"{allowed}; got {type(value).__name__} {value!r}") from None
+    if arr.dtype.kind in "fiu":
+        if arr is not value and not isinstance(value, np.generic) and _holds_a_bool(value):
+            raise ValueError(f"{allowed}; got a bool in {value!r}")
+        return np.asarray(arr, dtype=np.float64)
+    if arr.dtype.kind == "O" and all(is_real_number(x) for x in arr.flat):
+        return arr.astype(np.float64)
+    if arr.dtype.kind == "O":
+        bad = next(x for x in arr.flat if not is_real_number(x))
+        raise ValueError(f"{allowed}; got {_type_text(bad)}" + (f" in {value!r}" if arr.ndim else ""))
+    raise ValueError(f"{allowed}; got dtype {_KIND_NAMES.get(arr.dtype.kind, str(arr.dtype))} ({arr.dtype})")
 
 
 def _location(loc: tuple) -> str:

@@ -12,13 +12,14 @@ from __future__ import annotations
 import functools
 import json
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 from gymnasium import spaces
 
 from ..bodies.base import Body, lat_lon_of
 from ..bodies.geodesy import surface_distance
+from ..config_types import real_array
 from ..sim import BatchResult, simulate_batch
 from . import observation as _obs
 from .config import TMReleaseConfig, resolve_path
@@ -28,6 +29,44 @@ from .site_pool import SitePool, SiteTable, build_site_pool, site_table
 
 _MAX_NOISE_REDRAWS = 32
 RESET_OPTION_KEYS = ("lat_deg", "lon_deg", "restitution")
+#: The closed (or half-open, for restitution) range of each reset option.
+_OPTION_RANGES = {"lat_deg": (-90.0, 90.0, "[-90, 90] deg"), "lon_deg": (-360.0, 360.0, "[-360, 360] deg"),
+                  "restitution": (0.0, 1.0, "[0, 1)")}
+
+
+def check_reset_options(options: Any, n: int) -> dict[str, np.ndarray]:
+    """The reset options as (n,) float64 arrays, one value per sub-env (a number is used for all n).
+
+    ``options`` may hold ``lat_deg`` and ``lon_deg`` (together: a custom site) and ``restitution``.
+    Raises ValueError naming the option for an unknown key, a value that is not real numbers of
+    shape () or (n,), a non-finite value or one out of its range.
+    """
+    if options is None:
+        return {}
+    if not isinstance(options, Mapping):
+        raise ValueError(f"reset options must be a dict with keys from {list(RESET_OPTION_KEYS)}, "
+                         f"got {type(options).__name__}")
+    unknown = [k for k in options if k not in RESET_OPTION_KEYS]
+    if unknown:
+        raise ValueError(f"reset options: unknown keys {sorted(map(str, unknown))}; allowed: {list(RESET_OPTION_KEYS)}")
+    if ("lat_deg" in options) != ("lon_deg" in options):
+        raise ValueError("reset options: give lat_deg and lon_deg together")
+    out = {}
+    for key in RESET_OPTION_KEYS:
+        if key not in options:
+            continue
+        lo, hi, text = _OPTION_RANGES[key]
+        shapes = "a number or an array of shape (1,)" if n == 1 else f"a number or an array of shape ({n},) (one per sub-env)"
+        value = real_array(options[key], f"reset options: {key} must be {shapes} of real numbers in {text}")
+        if value.shape not in ((), (n,)):
+            raise ValueError(f"reset options: {key} must be {shapes}, got shape {value.shape}")
+        if not np.all(np.isfinite(value)):
+            raise ValueError(f"reset options: {key} must be finite, got {options[key]!r}")
+        inside = (value >= lo) & ((value < hi) if key == "restitution" else (value <= hi))
+        if not np.all(inside):
+            raise ValueError(f"reset options: {key} must lie in {text}, got {options[key]!r}")
+        out[key] = np.broadcast_to(value, (n,)).copy()
+    return out
 
 
 @functools.lru_cache(maxsize=8)
@@ -98,6 +137,8 @@ class ReleaseCore:
     def new_episodes(self, rngs: Sequence[np.random.Generator], options: dict[str, Any] | None = None) -> Episodes:
         """Draw a site and a restitution for each generator (two uniforms each), then apply reset options."""
         n = len(rngs)
+        if options is not None:
+            check_reset_options(options, n)  # before any draw, so a refused reset leaves the streams as they were
         u = np.empty((n, 2))
         for g, row in zip(rngs, u):
             _draw_into(row, g, "random")
@@ -106,29 +147,20 @@ class ReleaseCore:
         e = lo + (hi - lo) * u[:, 1]
         sites = self.pool.table.take(idx)
         features = self._pool_features[idx]
-        if options:
+        if options is not None:
             sites, features, e = self._apply_options(options, n, sites, features, e)
         return Episodes(sites=sites, features=features, restitution=e)
 
     def _apply_options(self, options: dict[str, Any], n: int, sites: SiteTable, features: np.ndarray,
                        e: np.ndarray) -> tuple[SiteTable, np.ndarray, np.ndarray]:
-        unknown = set(options) - set(RESET_OPTION_KEYS)
-        if unknown:
-            raise ValueError(f"reset options: unknown keys {sorted(unknown)}; allowed: {list(RESET_OPTION_KEYS)}")
-        if ("lat_deg" in options) != ("lon_deg" in options):
-            raise ValueError("reset options: give lat_deg and lon_deg together")
-        if "lat_deg" in options:
-            lat = np.broadcast_to(np.asarray(options["lat_deg"], dtype=float), (n,))
-            lon = np.broadcast_to(np.asarray(options["lon_deg"], dtype=float), (n,))
-            custom = site_table(self.body, lat, lon)
+        values = check_reset_options(options, n)
+        if "lat_deg" in values:
+            custom = site_table(self.body, values["lat_deg"], values["lon_deg"])
             feats = _obs.site_features(custom)
             _obs.check_in_bounds(feats, "reset options")
             sites, features = custom, feats
-        if "restitution" in options:
-            r = np.broadcast_to(np.asarray(options["restitution"], dtype=float), (n,)).copy()
-            if not np.all((r >= 0.0) & (r < 1.0)):
-                raise ValueError(f"reset options: restitution must lie in [0, 1), got {options['restitution']!r}")
-            e = r
+        if "restitution" in values:
+            e = values["restitution"]
         return sites, features, e
 
     def observe(self, episodes: Episodes) -> np.ndarray:

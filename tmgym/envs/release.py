@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from ..config_types import real_array
 from .config import RELEASE_DIMENSIONS, NoiseConfig, ReleaseConfig, TMReleaseConfig, load_config
 
 
@@ -115,12 +116,19 @@ def _scaling(config: Any) -> ActionScaling:
     return ActionScaling.from_config(config.release)
 
 
+def _action_array(action: Any, n_free: int) -> np.ndarray:
+    """``action`` as a float64 array of real numbers, or ValueError naming ``action`` and what it allows."""
+    return real_array(action, f"action must be real numbers (a float32/float64 array or a list of floats) of "
+                              f"shape ({n_free},) (or (N, {n_free}) for a batch) in [-1, 1]")
+
+
 def check_actions(action, n_free: int) -> tuple[np.ndarray, np.ndarray, bool]:
     """Validate actions: (N, k) float64 clipped to [-1, 1], the per-row clipped flags, and single-ness.
 
-    Raises ValueError for a wrong shape or a NaN/infinite component.
+    Raises ValueError naming ``action`` for a wrong shape or dtype (bool, complex, str, None: real
+    numbers only, any int or float dtype) or a NaN/infinite component.
     """
-    a = np.asarray(action, dtype=np.float64)
+    a = _action_array(action, n_free)
     single = a.ndim <= 1
     a2 = a.reshape(1, -1) if single else a
     if a2.ndim != 2 or a2.shape[1] != n_free:

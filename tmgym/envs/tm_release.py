@@ -10,8 +10,9 @@ ends the episode (``terminated=True``).
 ``Box(-1, 1, (k,), float32)``: one component per free release parameter, in the order of
 ``env.unwrapped.action_names``, scaled as in :mod:`tmgym.envs.release` (defaults: east/north
 offset +-50 m, altitude pinned at 100 m, downward speed 0-0.6 m/s, east/north speed
-+-0.1 m/s). Out-of-range actions are clipped (``info["action_clipped"]``); NaN or infinity
-raises ValueError. Actions are used in float64 as given.
++-0.1 m/s). Out-of-range actions are clipped (``info["action_clipped"]``); NaN or infinity,
+a wrong shape and anything but real numbers (bool, complex, str, None) raise ValueError. float32
+and float64 arrays, integer arrays and plain lists of floats are used in float64 as given.
 
 ## Observation space
 ``Box((14,), float32)``, see :mod:`tmgym.envs.observation`; ``env.unwrapped.decode(obs)`` or
@@ -37,6 +38,7 @@ import numpy as np
 from . import observation as _obs
 from .config import TMReleaseConfig, load_config
 from .core import Episodes, ReleaseCore, StepOutcome
+from .release import check_actions
 
 RENDER_MODES = ["rgb_array", "human"]
 
@@ -124,10 +126,11 @@ class TMReleaseEnv(gym.Env):
             raise RuntimeError("call reset() before step()")
         if self._done:
             raise RuntimeError("the episode has ended (one release per episode); call reset()")
-        a = np.asarray(action, dtype=np.float64)
-        if a.ndim != 1:
-            raise ValueError(f"action must have shape ({self.action_space.shape[0]},), got {a.shape}")
-        outcome = self.core.step(self._episodes, a[None, :], [self.np_random],
+        k = self.action_space.shape[0]
+        check_actions(action, k)  # the dtype, shape and finiteness checks, naming ``action``
+        if np.ndim(action) != 1:
+            raise ValueError(f"action must have shape ({k},), got {np.shape(action)}")
+        outcome = self.core.step(self._episodes, np.asarray(action, dtype=np.float64)[None, :], [self.np_random],
                                  record_trajectory=self.render_mode is not None)
         self._done = True
         self._last = (self._episodes, outcome)
