@@ -6,8 +6,9 @@
 ``--sites`` takes "lat,lon;lat,lon;...", a YAML file (a list of [lat, lon], or a mapping with
 ``sites:`` or ``heldout: N``) or ``heldout:N`` (N well-spread sites of the environment's held-out
 split); ``--restitution`` one value or several ("0.05,0.1,0.3"); ``--env-config`` the environment
-variant (default: the nominal ellipsoid). Every policy is loaded and checked before anything is
-simulated. For each (policy, site, restitution) the ``--episodes`` releases, seeded ``seed``,
+variant (default: the nominal ellipsoid). Every argument - each policy name or model file, the
+sites, the restitutions, the counts - is checked before the body is built, and every policy is
+loaded before anything is simulated; a bad argument is a one-line error and exit status 2. For each (policy, site, restitution) the ``--episodes`` releases, seeded ``seed``,
 ``seed + 1``, ..., run in one batch (the same seeds for every policy: paired comparisons).
 
 Writes into ``--out``: ``per_site.csv`` and ``per_site.md`` (the statistics of
@@ -27,24 +28,26 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import pandas as pd
-import yaml
 from tqdm.auto import tqdm
 
+from tmgym.yaml_io import read_yaml
+
 from .evaluation import SUMMARY_COLUMNS, heldout_sites, run_site_episodes, summarise_all
-from .policies import BASELINES, OracleSettings, Policy, make_policy
+from .policies import BASELINES, OracleSettings, Policy, check_policy_spec, make_policy
 from .policies.base import as_env_config
 
 
-def parse_sites(text: str, env_config: Any = None) -> list[tuple[float, float]]:
-    """Sites from "lat,lon;lat,lon", "heldout:N" or a YAML file (see the module docstring)."""
+def parse_site_request(text: str) -> "list[tuple[float, float]] | int":
+    """The sites of ``--sites`` without building anything: a list of (lat, lon), or N of "heldout:N"
+    (or a YAML ``heldout: N``), whose sites :func:`parse_sites` picks on the body."""
     text = str(text).strip()
     path = Path(text).expanduser()
     if text.endswith((".yaml", ".yml")) or path.is_file():
         if not path.is_file():
-            raise ValueError(f"--sites: file {text!r} does not exist")
-        data = yaml.safe_load(path.read_text())
+            raise FileNotFoundError(f"--sites: file {text!r} does not exist")
+        data = read_yaml(path)
         if isinstance(data, dict) and "heldout" in data:
-            return heldout_sites(env_config, int(data["heldout"]))
+            return _heldout_n(data["heldout"], f"--sites: {text}: heldout")
         if isinstance(data, dict):
             data = data.get("sites")
         if not isinstance(data, list) or not data:
@@ -55,12 +58,14 @@ def parse_sites(text: str, env_config: Any = None) -> list[tuple[float, float]]:
             n = int(text.split(":", 1)[1])
         except ValueError:
             raise ValueError(f"--sites: 'heldout:N' needs an integer N, got {text!r}") from None
-        return heldout_sites(env_config, n)
+        return _heldout_n(n, "--sites: heldout:N")
     else:
         pairs = [p.split(",") for p in text.split(";") if p.strip()]
     sites = []
     for i, pair in enumerate(pairs):
         try:
+            if not isinstance(pair, (list, tuple)) or len(pair) != 2 or any(isinstance(v, bool) for v in pair):
+                raise ValueError
             lat, lon = (float(v) for v in pair)
         except (TypeError, ValueError):
             raise ValueError(f"--sites: entry {i} ({pair!r}) is not a 'lat,lon' pair of numbers") from None
@@ -72,6 +77,33 @@ def parse_sites(text: str, env_config: Any = None) -> list[tuple[float, float]]:
     if not sites:
         raise ValueError("--sites: no site given")
     return sites
+
+
+def _heldout_n(value: Any, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+    return value
+
+
+def check_heldout_request(n: int, env_config: Any) -> None:
+    """ValueError unless the environment holds out at least ``n`` sites (cheap: no body is built)."""
+    from tmgym.envs.site_pool import heldout_count
+
+    available = heldout_count(as_env_config(env_config))
+    if n > available:
+        raise ValueError(f"--sites: heldout:{n} asks for more sites than the environment holds out ({available}); "
+                         f"use heldout:N with N <= {available}")
+
+
+def parse_sites(text: str, env_config: Any = None) -> list[tuple[float, float]]:
+    """Sites from "lat,lon;lat,lon", "heldout:N" or a YAML file (see the module docstring).
+
+    "heldout:N" builds the environment's body to pick its N best-spread held-out sites."""
+    request = parse_site_request(text)
+    if isinstance(request, int):
+        check_heldout_request(request, env_config)
+        return heldout_sites(env_config, request)
+    return request
 
 
 def parse_restitutions(values: Sequence[str | float]) -> list[float]:
@@ -93,15 +125,30 @@ def parse_restitutions(values: Sequence[str | float]) -> list[float]:
     return list(dict.fromkeys(out))
 
 
-def load_policies(specs: Sequence[str], env_config: Any, oracle_settings: OracleSettings | None = None,
-                  oracle_cache: Path | None = None) -> list[Policy]:
-    """Every policy of ``specs``, loaded and checked (before any simulation); duplicate names made unique."""
-    policies = []
+def check_policy_specs(specs: Sequence[str]) -> None:
+    """Check every ``--policy`` (name or model file) cheaply, before anything is loaded or built."""
     for spec in specs:
         try:
-            policies.append(make_policy(spec, env_config, oracle_settings=oracle_settings, oracle_cache=oracle_cache))
+            check_policy_spec(spec)
         except (FileNotFoundError, ValueError) as exc:
-            raise ValueError(f"--policy {spec!r}: {exc}") from exc
+            raise type(exc)(f"--policy {spec!r}: {exc}") from None
+
+
+def load_policies(specs: Sequence[str], env_config: Any, oracle_settings: OracleSettings | None = None,
+                  oracle_cache: Path | None = None) -> list[Policy]:
+    """Every policy of ``specs``, loaded and checked (before any simulation); duplicate names made unique.
+
+    All specs are checked by :func:`check_policy_specs` first, and the oracle, which builds the
+    environment's body, is made last, so a bad model file is named before any body is built."""
+    check_policy_specs(specs)
+    order = sorted(range(len(specs)), key=lambda i: str(specs[i]) == "oracle")  # stable: the oracle last
+    made: dict[int, Policy] = {}
+    for i in order:
+        try:
+            made[i] = make_policy(specs[i], env_config, oracle_settings=oracle_settings, oracle_cache=oracle_cache)
+        except (FileNotFoundError, ValueError) as exc:
+            raise ValueError(f"--policy {specs[i]!r}: {exc}") from exc
+    policies = [made[i] for i in range(len(specs))]
     names = [p.name for p in policies]
     for p, spec in zip(policies, specs):
         if names.count(p.name) > 1 and spec not in BASELINES:
@@ -207,20 +254,33 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+def _oracle_settings(args: argparse.Namespace) -> OracleSettings:
+    overrides = {"samples": args.oracle_samples, "iterations": args.oracle_iterations}
+    try:
+        return OracleSettings(**{k: v for k, v in overrides.items() if v is not None})
+    except ValueError as exc:
+        raise ValueError(f"--oracle-samples / --oracle-iterations: {exc}") from None
+
+
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    try:
+    try:  # every argument is checked before a body is built (a polyhedron's field can take many minutes)
         if args.episodes < 1:
             raise ValueError(f"--episodes must be an integer >= 1, got {args.episodes}")
         if args.seed < 0:
             raise ValueError(f"--seed must be an integer >= 0, got {args.seed}")
+        if args.out.exists() and not args.out.is_dir():
+            raise ValueError(f"--out {str(args.out)!r} is a file, not a folder")
+        check_policy_specs(args.policy)
         env_config = as_env_config(args.env_config)
         restitutions = parse_restitutions(args.restitution or ["0.1"])
-        sites = parse_sites(args.sites, env_config)
-        overrides = {k: v for k, v in {"samples": args.oracle_samples, "iterations": args.oracle_iterations}.items()
-                     if v is not None}
-        policies = load_policies(args.policy, env_config, oracle_settings=OracleSettings(**overrides),
+        request = parse_site_request(args.sites)
+        if isinstance(request, int):
+            check_heldout_request(request, env_config)
+        oracle_settings = _oracle_settings(args)
+        policies = load_policies(args.policy, env_config, oracle_settings=oracle_settings,
                                  oracle_cache=args.out / "oracle_cache.json")
+        sites = heldout_sites(env_config, request) if isinstance(request, int) else request
     except (ValueError, FileNotFoundError) as exc:
         print(f"tmgym-evaluate: error: {exc}", file=sys.stderr)
         return 2

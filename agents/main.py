@@ -18,7 +18,7 @@ import sys
 import time
 from pathlib import Path
 
-import yaml
+from tmgym.yaml_io import read_yaml
 
 from .policies.ppo import MODEL_FILE, RUN_CONFIG_FILE
 from .reports.benchmark import load_benchmark_config, run_benchmark
@@ -37,7 +37,7 @@ def _check_environment(run_dir: Path, tcfg) -> None:
     if not path.exists():
         print(f"note: {run_dir} predates {ENV_CONFIG_FILE}; its environment cannot be checked against today's")
         return
-    saved = yaml.safe_load(path.read_text())
+    saved = read_yaml(path, mapping=True, what="environment-config keys")
     now = resolved_env_config(tcfg)
     changed = sorted(k for k in set(saved) | set(now) if saved.get(k) != now.get(k))
     if changed:

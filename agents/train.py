@@ -280,6 +280,8 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     run_dir = args.run_dir or Path("runs") / Path(str(args.config)).stem
     try:
+        if run_dir.exists() and not run_dir.is_dir():
+            raise ValueError(f"--run-dir {str(run_dir)!r} is a file, not a folder")
         if args.resume:
             if args.seed is not None or args.n_envs is not None:
                 raise ValueError("--resume keeps the run's config; only --n-timesteps may change")

@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     try:
         cfg = load_train_config(args.config)
-    except ValueError as exc:
+    except (ValueError, FileNotFoundError) as exc:
         print(f"agents.zoo: error: {exc}", file=sys.stderr)
         return 2
     args.out.parent.mkdir(parents=True, exist_ok=True)

@@ -20,6 +20,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from tmgym.envs.config import PROJECT_ROOT, check_site_list, resolve_path
+from tmgym.yaml_io import read_yaml
 
 #: Policies every campaign knows by name (see agents.policies.make_policy); anything else is a model path.
 BUILTIN_POLICIES = ("analytic", "nominal", "oracle")
@@ -141,16 +142,16 @@ class PolicySpec(_Strict):
     @field_validator("spec")
     @classmethod
     def _known(cls, v: str) -> str:
+        """agents.policies.check_policy_spec on the model path as the campaign resolves it (cheap)."""
+        from agents.policies import check_policy_spec
+
         if v in BUILTIN_POLICIES:
             return v
         p = resolve_path(v)
-        if p.is_dir():
-            p = p / "model.zip"
-        elif not v.endswith(".zip"):
-            raise ValueError(f"unknown policy {v!r}: allowed are {list(BUILTIN_POLICIES)} or the path of a saved "
-                             f"PPO model (.zip, or a run folder holding model.zip)")
-        if not p.is_file():
-            raise ValueError(f"policy model file {v!r} does not exist (looked at {str(p)!r})")
+        try:
+            check_policy_spec(p if p.exists() else v)
+        except FileNotFoundError as exc:
+            raise ValueError(f"{exc} (looked at {str(p)!r})") from None
         return v
 
     @property
@@ -388,10 +389,10 @@ def load_spec(source: "str | Path | dict[str, Any] | CampaignSpec", **overrides:
         if not path.is_file():
             raise SpecError(f"campaign spec {str(source)!r} does not exist (looked at {str(path)!r})")
         where = str(path)
-        with open(path) as fh:
-            data = yaml.safe_load(fh) or {}
-        if not isinstance(data, dict):
-            raise SpecError(f"{where}: the top level must be a mapping of campaign keys")
+        try:
+            data = read_yaml(path, mapping=True, what="campaign keys")
+        except ValueError as exc:  # not UTF-8, not YAML, a duplicate key, not a mapping: file:line:column
+            raise SpecError(str(exc)) from None
     data.update({k: v for k, v in overrides.items() if v is not None})
     try:
         return CampaignSpec.model_validate(data)

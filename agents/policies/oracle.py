@@ -18,8 +18,9 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +29,7 @@ from gymnasium.utils import seeding
 from tqdm.auto import tqdm
 
 from tmgym.bodies.base import lat_lon_of
+from tmgym.config_types import integer_number, real_number
 from tmgym.envs.config import RELEASE_DIMENSIONS
 from tmgym.envs.core import ReleaseCore
 from tmgym.envs.observation import decode
@@ -48,6 +50,18 @@ class OracleSettings:
     seed: int = 2_000_000_000  # seed of the sample and of CMA-ES (far from evaluation seeds)
 
     def __post_init__(self) -> None:
+        for f in fields(self):  # type first: "10" or True would otherwise compare, or pass, as numbers
+            value = getattr(self, f.name)
+            check = integer_number if f.type in ("int", int) else real_number
+            try:
+                object.__setattr__(self, f.name, check(value, f"oracle setting {f.name}"))
+            except ValueError:
+                kind = "an integer" if check is integer_number else "a real number"
+                raise ValueError(f"oracle setting {f.name} must be {kind}, got {value!r} "
+                                 f"({type(value).__name__})") from None
+        if not all(math.isfinite(getattr(self, n)) for n in ("initial_std", "tolerance")):
+            raise ValueError(f"oracle settings initial_std and tolerance must be finite, got "
+                             f"{self.initial_std!r} and {self.tolerance!r}")
         rules = {"samples": (self.samples >= 1, ">= 1"), "population": (self.population >= 4, ">= 4"),
                  "iterations": (self.iterations >= 1, ">= 1"), "initial_std": (self.initial_std > 0.0, "> 0"),
                  "tolerance": (self.tolerance > 0.0, "> 0"), "seed": (0 <= self.seed < 2**32 - self.samples,

@@ -25,7 +25,7 @@ from . import observation as _obs
 from .config import TMReleaseConfig, resolve_path
 from .release import ActionScaling, check_actions, release_state
 from .reward import INVALID, SETTLED, STATUS_NAMES, reward
-from .site_pool import SitePool, SiteTable, build_site_pool, site_table
+from .site_pool import SitePool, SiteTable, build_site_pool, checked_layout, site_table
 
 _MAX_NOISE_REDRAWS = 32
 RESET_OPTION_KEYS = ("lat_deg", "lon_deg", "restitution")
@@ -117,16 +117,17 @@ class ReleaseCore:
 
     def __init__(self, config: TMReleaseConfig):
         self.config = config
-        self.body = make_body(config.body)
-        self.pool: SitePool = build_site_pool(self.body, config)
         self.scaling = ActionScaling.from_config(config.release)
-        self._pool_features = _obs.site_features(self.pool.table)
-        _obs.check_in_bounds(self._pool_features[self.pool.active], "sites")
-        self.observation_space = _obs.observation_space()
         k = len(self.scaling.free)
         if k == 0:
             raise ValueError("release: every parameter is pinned, so there is no action to take; "
                              "give at least one a [low, high] range")
+        checked_layout(config)  # an empty split or box is refused before the body is built
+        self.body = make_body(config.body)
+        self.pool: SitePool = build_site_pool(self.body, config)
+        self._pool_features = _obs.site_features(self.pool.table)
+        _obs.check_in_bounds(self._pool_features[self.pool.active], "sites")
+        self.observation_space = _obs.observation_space()
         self.action_space = spaces.Box(low=-1.0, high=1.0, shape=(k,), dtype=np.float32)
         n = config.noise
         self._noise_scale = np.array([n.position_std_m] * 3 + [n.velocity_std_mps] * 3)

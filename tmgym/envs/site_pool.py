@@ -100,17 +100,36 @@ class SitePool:
         return self.active[np.minimum(k, len(self.active) - 1)]
 
 
-def build_site_pool(body: Body, config: TMReleaseConfig) -> SitePool:
-    """The site pool of ``config.sites`` on ``body``, split by ``config.split``."""
+@dataclass(frozen=True)
+class PoolLayout:
+    """What a pool is made of before any body is involved: its sites' directions and how they are split."""
+
+    lat_deg: np.ndarray  # (M,) planetocentric
+    lon_deg: np.ndarray  # (M,)
+    weighting: str  # "area" or "direction"
+    holdout_fraction: float
+    split_seed: int
+
+    def __len__(self) -> int:
+        return int(self.lat_deg.shape[0])
+
+    def split(self) -> tuple[np.ndarray, np.ndarray]:
+        """(train, heldout) pool indices, sorted: a permutation fixed by ``split_seed`` alone."""
+        n = len(self)
+        perm = np.random.default_rng(np.random.SeedSequence(self.split_seed)).permutation(n)
+        n_held = int(round(self.holdout_fraction * n))
+        return np.sort(perm[n_held:]), np.sort(perm[:n_held])
+
+
+def pool_layout(config: TMReleaseConfig) -> PoolLayout:
+    """The site directions and split of ``config.sites`` (cheap: no body, no gravity)."""
     s = config.sites
     if isinstance(s, FixedSite):
-        lat, lon = np.array([s.lat_deg]), np.array([s.lon_deg])
-        weighting, holdout, split_seed = "direction", 0.0, 0
-    elif isinstance(s, SiteList):
+        return PoolLayout(np.array([s.lat_deg]), np.array([s.lon_deg]), "direction", 0.0, 0)
+    if isinstance(s, SiteList):
         arr = np.asarray(s.sites, dtype=float)
-        lat, lon = arr[:, 0], arr[:, 1]
-        weighting, holdout, split_seed = "direction", s.holdout_fraction, s.split_seed
-    elif isinstance(s, (UniformSites, BoxSites)):
+        return PoolLayout(arr[:, 0], arr[:, 1], "direction", s.holdout_fraction, s.split_seed)
+    if isinstance(s, (UniformSites, BoxSites)):
         n = s.n_sites if isinstance(s, UniformSites) else _lattice_sizes(s)
         if n > _MAX_LATTICE:
             raise ValueError(f"sites: the box is too small for n_sites={s.n_sites} "
@@ -123,24 +142,37 @@ def build_site_pool(body: Body, config: TMReleaseConfig) -> SitePool:
             if lat.size == 0:
                 raise ValueError(f"sites: the box lat_deg={list(s.lat_deg)}, lon_deg={list(s.lon_deg)} "
                                  "contains no lattice site; enlarge it or raise n_sites")
-        weighting, holdout, split_seed = s.weighting, s.holdout_fraction, s.split_seed
-    else:  # pragma: no cover - pydantic admits only the kinds above
-        raise ValueError(f"sites: unknown kind {type(s).__name__}")
+        return PoolLayout(lat, lon, s.weighting, s.holdout_fraction, s.split_seed)
+    raise ValueError(f"sites: unknown kind {type(s).__name__}")  # pragma: no cover - pydantic admits only these
 
-    table = site_table(body, lat, lon, index=np.arange(lat.size))
-    if weighting == "area":
+
+def heldout_count(config: TMReleaseConfig) -> int:
+    """How many sites ``config`` holds out from training (cheap: no body is built)."""
+    return int(pool_layout(config).split()[1].size)
+
+
+def checked_layout(config: TMReleaseConfig) -> tuple[PoolLayout, np.ndarray, np.ndarray, np.ndarray]:
+    """(layout, train, heldout, active) of ``config``'s pool, or ValueError if its split selects no site.
+
+    Body-free, so an environment refuses an empty split before it builds its body."""
+    layout = pool_layout(config)
+    train, heldout = layout.split()
+    active = {"all": np.arange(len(layout)), "train": train, "heldout": heldout}[config.split]
+    if active.size == 0:
+        raise ValueError(f"split={config.split!r} selects no site: {len(layout)} site(s) with "
+                         f"holdout_fraction={layout.holdout_fraction}; use split='all' or more sites")
+    return layout, train, heldout, active
+
+
+def build_site_pool(body: Body, config: TMReleaseConfig) -> SitePool:
+    """The site pool of ``config.sites`` on ``body``, split by ``config.split``."""
+    layout, train, heldout, active = checked_layout(config)
+    table = site_table(body, layout.lat_deg, layout.lon_deg, index=np.arange(len(layout)))
+    if layout.weighting == "area":
         cos_tilt = np.einsum("ij,ij->i", table.normal, table.point) / table.radius
         weights = table.radius**2 / np.maximum(cos_tilt, 1e-6)
     else:
         weights = np.ones(len(table))
-
-    perm = np.random.default_rng(np.random.SeedSequence(split_seed)).permutation(len(table))
-    n_held = int(round(holdout * len(table)))
-    heldout, train = np.sort(perm[:n_held]), np.sort(perm[n_held:])
-    active = {"all": np.arange(len(table)), "train": train, "heldout": heldout}[config.split]
-    if active.size == 0:
-        raise ValueError(f"split={config.split!r} selects no site: {len(table)} site(s) with "
-                         f"holdout_fraction={holdout}; use split='all' or more sites")
     w = weights[active]
     cdf = np.cumsum(w / w.sum())
     cdf[-1] = 1.0
