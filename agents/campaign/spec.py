@@ -397,4 +397,5 @@ def load_spec(source: "str | Path | dict[str, Any] | CampaignSpec", **overrides:
     try:
         return CampaignSpec.model_validate(data)
     except ValidationError as exc:
-        raise SpecError(f"invalid {where}:\n{_error_text(exc)}") from None
+        lines = [line.strip() for line in _error_text(exc).splitlines()]
+        raise SpecError(f"invalid {where}: {'; '.join(lines)}") from None  # one line, for the CLI
