@@ -59,3 +59,34 @@ def test_rl_zoo3_export_carries_the_same_settings():
     kwargs = {k: eval(v) for k, v in (item.split(":", 1) for item in zoo_env_kwargs(cfg))}
     assert load_config(kwargs.pop("config"), **kwargs) == cfg.env_config()
     assert "--gym-packages" in zoo_command(cfg, "x.yml")
+
+
+# --- types: no bool or string where a number goes, no number where a flag goes (issue #17) -------
+@pytest.mark.parametrize("key, value, words", [
+    ("seed", True, "seed: must be an integer, got True (bool)"),
+    ("n_timesteps", 2.5, "n_timesteps: must be an integer, got 2.5 (float)"),
+    ("gamma", True, "gamma: must be a real number, got True (bool)"),
+    ("clip_range", "0.2", "clip_range: must be a real number, got '0.2' (str)"),
+    ("target_kl", False, "target_kl: must be a real number, got False (bool)"),
+    ("learning_rate", True, "learning_rate must be a number in (0, 1] or 'lin_<number>'"),
+    ("learning_rate", [3e-4], "learning_rate must be a number in (0, 1] or 'lin_<number>'"),
+    ("learning_rate", "lin_x", "learning_rate must be a number in (0, 1] or 'lin_<number>'"),
+    ("normalize", {"norm_reward": 1}, "normalize.norm_reward: must be true or false, got 1 (int)"),
+    ("policy_kwargs", {"net_arch": [64, True]}, "policy_kwargs.net_arch[1]: must be an integer, got True"),
+    ("eval", {"n_envs": "8"}, "eval.n_envs: must be an integer, got '8' (str)"),
+    ("checkpoint", {"keep": None}, "checkpoint.keep: must be an integer, got None"),
+])
+def test_training_config_types_are_named(key, value, words):
+    with pytest.raises(ValueError) as info:
+        load_train_config({"n_timesteps": 1000, key: value})
+    assert words in str(info.value) and "\n" not in str(info.value)
+
+
+def test_yaml_exponent_numbers_and_integral_floats_are_read_as_meant(tmp_path):
+    """PyYAML reads 3e-4 and 2e5 as strings; read_yaml makes them numbers, and 2e5 steps is an integer."""
+    path = tmp_path / "t.yaml"
+    path.write_text("n_timesteps: 2e5\nlearning_rate: 3e-4\nent_coef: 1E-3\ntarget_kl: null\n")
+    cfg = load_train_config(path)
+    assert (cfg.n_timesteps, type(cfg.n_timesteps), cfg.learning_rate, cfg.ent_coef, cfg.target_kl) == \
+        (200000, int, 3e-4, 1e-3, None)
+    assert load_train_config({"n_timesteps": 10, "learning_rate": "lin_3e-4"}).learning_rate == "lin_3e-4"

@@ -87,3 +87,56 @@ def test_observations_are_checked():
 def test_unknown_policy_spec_is_a_missing_file():
     with pytest.raises(FileNotFoundError, match="does not exist"):
         make_policy("runs/nowhere/model.zip", "nominal")
+
+
+# --- check_policy_spec: the cheap check every CLI runs over every policy first (issue #17) ---------
+def test_check_policy_spec_names_typos_missing_files_and_non_models(tmp_path):
+    import zipfile
+
+    from agents.policies import BASELINES, check_policy_spec
+
+    assert [check_policy_spec(b) for b in BASELINES] == list(BASELINES)
+    for typo, near in (("oracel", "oracle"), ("Nominal", "nominal"), ("analitic", "analytic")):
+        with pytest.raises(ValueError, match=f"unknown policy '{typo}' \\(did you mean '{near}'\\?\\)"):
+            check_policy_spec(typo)
+    with pytest.raises(ValueError, match=r"unknown policy 'greedy': allowed are 'analytic', 'nominal', 'oracle'"):
+        check_policy_spec("greedy")
+    for bad in (None, 3, "", "  "):
+        with pytest.raises(ValueError, match="policy must be a name or a path"):
+            check_policy_spec(bad)
+    with pytest.raises(FileNotFoundError, match="does not exist"):
+        check_policy_spec(str(tmp_path / "runs" / "model.zip"))
+    with pytest.raises(FileNotFoundError, match="holds no model.zip"):
+        check_policy_spec(tmp_path)
+    junk = tmp_path / "junk.zip"
+    junk.write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="is not a loadable stable-baselines3 PPO model"):
+        check_policy_spec(junk)
+    with zipfile.ZipFile(tmp_path / "other.zip", "w") as z:
+        z.writestr("readme.txt", "hello")
+    with pytest.raises(ValueError, match="the zip has no 'data' entry"):
+        check_policy_spec(tmp_path / "other.zip")
+    run = tmp_path / "run"
+    run.mkdir()
+    with zipfile.ZipFile(run / "model.zip", "w") as z:
+        z.writestr("data", "{}")
+    assert check_policy_spec(run) == run / "model.zip"  # a run folder names its model
+    assert check_policy_spec(str(run / "model.zip")) == run / "model.zip"
+
+
+@pytest.mark.parametrize("settings, words", [
+    ({"samples": True}, "samples must be an integer, got True (bool)"),
+    ({"samples": "10"}, "samples must be an integer, got '10' (str)"),
+    ({"population": 4.5}, "population must be an integer, got 4.5 (float)"),
+    ({"initial_std": None}, "initial_std must be a real number, got None (NoneType)"),
+    ({"tolerance": float("nan")}, "must be finite"),
+    ({"iterations": 0}, "iterations must be >= 1, got 0"),
+])
+def test_oracle_settings_are_typed_and_named(settings, words):
+    from agents.policies import OracleSettings
+
+    with pytest.raises(ValueError) as info:
+        OracleSettings(**settings)
+    assert words in str(info.value)
+    ok = OracleSettings(samples=16.0, initial_std=np.float32(0.5))  # integral floats and numpy numbers are fine
+    assert (ok.samples, type(ok.samples), ok.initial_std) == (16, int, 0.5)
