@@ -120,3 +120,13 @@ def test_a_time_limit_that_pays_time_outs_warns_by_name():
         assert name in text
     with pytest.warns(RewardCliffWarning, match="= 20.01 exceeds reward.timeout_penalty = 20"):
         load_config(max_time=12006.0)
+
+
+@pytest.mark.parametrize("sites", [{"kind": "uniform", "n_sites": 500},
+                                   {"kind": "box", "lat_deg": [0.0, 10.0], "lon_deg": [0.0, 10.0]}])
+def test_overrides_on_a_config_keep_its_default_site_kind(sites):
+    """A config re-loaded with overrides kept only non-default values, so a default ``kind`` vanished."""
+    cfg = load_config(sites=sites)
+    again = load_config(cfg, split="heldout")
+    assert again.sites == cfg.sites and again.split == "heldout"
+    assert load_config(cfg, sites={"n_sites": 40}).sites.n_sites == 40  # a partial override merges

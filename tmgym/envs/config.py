@@ -240,6 +240,8 @@ class TMReleaseConfig(_Strict):
     def _site_shorthand(cls, v: Any) -> Any:
         if isinstance(v, (list, tuple)):  # sites: [[lat, lon], ...]
             return {"kind": "list", "sites": v}
+        if isinstance(v, dict) and "kind" not in v:
+            raise ValueError(f"sites needs a 'kind': one of 'fixed', 'list', 'uniform', 'box', got keys {sorted(v)}")
         return v
 
     @field_validator("noise", mode="before")
@@ -298,7 +300,7 @@ def load_config(config: "str | Path | dict[str, Any] | TMReleaseConfig | None" =
     elif isinstance(config, TMReleaseConfig):
         if not overrides:
             return config
-        data = config.model_dump(exclude_defaults=True)
+        data = config.model_dump()  # every field: a default site kind must not be lost (its discriminator)
         if isinstance(config.body, Body):
             data["body"] = config.body
     elif isinstance(config, dict):
