@@ -8,8 +8,9 @@
 split); ``--restitution`` one value or several ("0.05,0.1,0.3"); ``--env-config`` the environment
 variant (default: the nominal ellipsoid). Every argument - each policy name or model file, the
 sites, the restitutions, the counts - is checked before the body is built, and every policy is
-loaded before anything is simulated; a bad argument is a one-line error and exit status 2. For each (policy, site, restitution) the ``--episodes`` releases, seeded ``seed``,
-``seed + 1``, ..., run in one batch (the same seeds for every policy: paired comparisons).
+loaded before anything is simulated; a bad argument is a one-line error and exit status 2. For
+each (policy, site, restitution) the ``--episodes`` releases, seeded ``seed``, ``seed + 1``, ...,
+run in one batch (the same seeds for every policy: paired comparisons).
 
 Writes into ``--out``: ``per_site.csv`` and ``per_site.md`` (the statistics of
 :func:`agents.evaluation.summarise`), ``episodes.parquet`` (every release), ``fig6_settling_vs_travel.png``,

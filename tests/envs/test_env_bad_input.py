@@ -208,8 +208,11 @@ def test_a_refused_reset_draws_nothing():
     refused.reset(seed=5)
     with pytest.raises(ValueError, match="reset options"):
         refused.reset(options={"restitution": [0.1, 0.2]})
-    a, b = plain.reset()[1], refused.reset()[1]
-    assert (a["site_index"], a["restitution"]) == (b["site_index"], b["restitution"])
+    with pytest.raises(ValueError, match="reset options"):
+        refused.reset(seed=99, options={"restitution": 2.0})  # not even the seed is taken
+    for _ in range(3):
+        a, b = plain.reset()[1], refused.reset()[1]
+        assert (a["site_index"], a["restitution"]) == (b["site_index"], b["restitution"])
 
 
 # --- actions ------------------------------------------------------------------------------------

@@ -138,8 +138,7 @@ class ReleaseCore:
     def new_episodes(self, rngs: Sequence[np.random.Generator], options: dict[str, Any] | None = None) -> Episodes:
         """Draw a site and a restitution for each generator (two uniforms each), then apply reset options."""
         n = len(rngs)
-        if options is not None:
-            check_reset_options(options, n)  # before any draw, so a refused reset leaves the streams as they were
+        values = check_reset_options(options, n)  # before any draw: a refused reset leaves the streams as they were
         u = np.empty((n, 2))
         for g, row in zip(rngs, u):
             _draw_into(row, g, "random")
@@ -148,13 +147,13 @@ class ReleaseCore:
         e = lo + (hi - lo) * u[:, 1]
         sites = self.pool.table.take(idx)
         features = self._pool_features[idx]
-        if options is not None:
-            sites, features, e = self._apply_options(options, n, sites, features, e)
+        if values:
+            sites, features, e = self._apply_options(values, sites, features, e)
         return Episodes(sites=sites, features=features, restitution=e)
 
-    def _apply_options(self, options: dict[str, Any], n: int, sites: SiteTable, features: np.ndarray,
+    def _apply_options(self, values: dict[str, np.ndarray], sites: SiteTable, features: np.ndarray,
                        e: np.ndarray) -> tuple[SiteTable, np.ndarray, np.ndarray]:
-        values = check_reset_options(options, n)
+        """The episodes' sites, features and restitutions with the checked reset options put in."""
         if "lat_deg" in values:
             custom = site_table(self.body, values["lat_deg"], values["lon_deg"])
             feats = _obs.site_features(custom)

@@ -37,7 +37,7 @@ import numpy as np
 
 from . import observation as _obs
 from .config import TMReleaseConfig, load_config
-from .core import Episodes, ReleaseCore, StepOutcome
+from .core import Episodes, ReleaseCore, StepOutcome, check_reset_options
 from .release import check_actions
 
 RENDER_MODES = ["rgb_array", "human"]
@@ -115,6 +115,7 @@ class TMReleaseEnv(gym.Env):
         return _obs.decode(obs)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        check_reset_options(options, 1)  # a refused reset changes nothing, not even the seed
         super().reset(seed=seed)
         self._episodes = self.core.new_episodes([self.np_random], options)
         self._done = False
