@@ -93,7 +93,8 @@ def pendulum_model(tmp_path):
     (["--policy", "oracle", "--policy", "oracel"], "--policy 'oracel': unknown policy 'oracel' (did you mean "
                                                    "'oracle'?): allowed are 'analytic', 'nominal', 'oracle'"),
     (["--policy", "oracle", "--policy", "Analytic"], "unknown policy 'Analytic' (did you mean 'analytic'?)"),
-    (["--policy", "oracle", "--policy", "runs/nowhere/model.zip"], "policy file 'runs/nowhere/model.zip' does not exist"),
+    (["--policy", "oracle", "--policy", "runs/nowhere/model.zip"],
+     "policy file 'runs/nowhere/model.zip' does not exist"),
     (["--policy", "oracle", "--sites", "heldout:100000"], "heldout:100000 asks for more sites than the environment "
                                                           "holds out (200)"),
     (["--policy", "oracle", "--sites", "heldout:0"], "heldout:N must be an integer >= 1, got 0"),

@@ -182,7 +182,8 @@ def venv():
     ({"lat_deg": 0.0, "lon_deg": 1000.0}, r"reset options: lon_deg must lie in \[-360, 360\] deg, got 1000.0"),
     ({"lat_deg": float("nan"), "lon_deg": 0.0}, r"reset options: lat_deg must be finite"),
     ({"lat_deg": 0.0}, r"reset options: give lat_deg and lon_deg together"),
-    ({"latitude": 0.0}, r"reset options: unknown keys \['latitude'\]; allowed: \['lat_deg', 'lon_deg', 'restitution'\]"),
+    ({"latitude": 0.0},
+     r"reset options: unknown keys \['latitude'\]; allowed: \['lat_deg', 'lon_deg', 'restitution'\]"),
     ([0.0, 45.0], r"reset options must be a dict with keys from \['lat_deg', 'lon_deg', 'restitution'\], got list"),
 ])
 def test_bad_reset_options_are_named(env, options, named):

@@ -56,7 +56,7 @@ def check_reset_options(options: Any, n: int) -> dict[str, np.ndarray]:
         if key not in options:
             continue
         lo, hi, text = _OPTION_RANGES[key]
-        shapes = "a number or an array of shape (1,)" if n == 1 else f"a number or an array of shape ({n},) (one per sub-env)"
+        shapes = f"a number or an array of shape ({n},)" + (" (one per sub-env)" if n > 1 else "")
         value = real_array(options[key], f"reset options: {key} must be {shapes} of real numbers in {text}")
         if value.shape not in ((), (n,)):
             raise ValueError(f"reset options: {key} must be {shapes}, got shape {value.shape}")
