@@ -28,14 +28,15 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
-import yaml  # noqa: E402
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator  # noqa: E402
 
 from tmgym import analytic  # noqa: E402
+from tmgym.config_types import describe_validation_error  # noqa: E402
 from tmgym.bodies import Ellipsoid  # noqa: E402
 from tmgym.envs.config import PROJECT_ROOT, TMReleaseConfig, load_config, resolve_path  # noqa: E402
 from tmgym.envs.core import ReleaseCore, make_body  # noqa: E402
 from tmgym.envs.release import release_for_action  # noqa: E402
+from tmgym.yaml_io import read_yaml  # noqa: E402
 
 from ..evaluate import evaluate, markdown_table  # noqa: E402
 from ..evaluation import heldout_sites, run_site_episodes  # noqa: E402
@@ -95,12 +96,12 @@ def load_benchmark_config(name: str | Path = "nominal", **overrides: Any) -> Ben
     path = BENCHMARK_CONFIG_DIR / f"{text}.yaml" if not text.endswith((".yaml", ".yml")) else resolve_path(text)
     if not path.exists():
         raise ValueError(f"benchmark config {text!r}: {path} does not exist")
-    data = yaml.safe_load(path.read_text()) or {}
+    data = read_yaml(path, mapping=True, what="benchmark-config keys")
     data.update({k: v for k, v in overrides.items() if v is not None})
     try:
         return BenchmarkConfig.model_validate(data)
     except ValidationError as exc:
-        raise ValueError(f"invalid benchmark config ({path}):\n{exc}") from exc
+        raise ValueError(f"invalid benchmark config ({path}): {describe_validation_error(exc)}") from None
 
 
 # --- statistics ---------------------------------------------------------------------------------

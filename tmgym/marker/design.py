@@ -16,10 +16,10 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import yaml
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.stats import truncnorm
 
+from ..yaml_io import read_yaml
 from .bag_of_balls import simulate_marker_impact
 
 
@@ -72,11 +72,7 @@ class MarkerDesign(BaseModel):
     @classmethod
     def from_yaml(cls, path: str | Path) -> "MarkerDesign":
         """Load and validate a design from a YAML mapping with the field names above."""
-        with open(path) as fh:
-            data = yaml.safe_load(fh)
-        if not isinstance(data, dict):
-            raise ValueError(f"{path}: expected a YAML mapping of MarkerDesign fields, got {type(data).__name__}")
-        return cls(**data)
+        return cls(**read_yaml(path, mapping=True, what="MarkerDesign fields"))
 
 
 def _truncated_normal(rng: np.random.Generator, mean: float, sd: float, n: int) -> np.ndarray:
