@@ -18,6 +18,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, VecMonitor, VecNormali
 import tmgym  # noqa: F401
 from tmgym.envs import ENV_ID, TMReleaseEnv, TMReleaseSB3VecEnv, TMReleaseVectorEnv
 from tmgym.envs.config import ENV_CONFIG_DIR, load_config
+from tmgym.envs.reward import STATUS_NAMES
 
 from env_helpers import REPO, shape_file
 
@@ -81,6 +82,14 @@ def test_registration_forms():
     assert out.stdout.split() == ["(14,)", ENV_ID]
 
 
+def test_vector_env_default_is_gymnasiums_next_step():
+    """The registered vector entry point autoresets as SyncVectorEnv does by default (NEXT_STEP)."""
+    native = gym.make_vec(ENV_ID, num_envs=2, **SMALL)
+    sync = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="sync", **SMALL)
+    assert native.metadata["autoreset_mode"] is sync.metadata["autoreset_mode"] is AutoresetMode.NEXT_STEP
+    assert TMReleaseVectorEnv(num_envs=2, **SMALL).autoreset_mode is AutoresetMode.NEXT_STEP
+
+
 @pytest.mark.parametrize("mode", [AutoresetMode.SAME_STEP, AutoresetMode.NEXT_STEP])
 def test_vector_env_contract(mode):
     n = 4
@@ -101,7 +110,7 @@ def test_vector_env_contract(mode):
             assert term.all()
             assert not np.array_equal(obs2, obs)  # the next episodes, drawn at once
             np.testing.assert_array_equal(np.stack(info["final_obs"]), obs)
-            assert info["_final_info"].all() and set(info["final_info"]["status"]) <= {"settled", "escaped", "timeout"}
+            assert info["_final_info"].all() and set(info["final_info"]["status"]) <= set(STATUS_NAMES) - {"invalid"}
         elif step % 2 == 0:
             assert term.all()
             np.testing.assert_array_equal(obs2, obs)  # the finished episodes' observations
@@ -122,8 +131,15 @@ def test_vector_env_pickles_and_rejects_bad_arguments():
     np.testing.assert_array_equal(clone.step(a)[1], venv.step(a)[1])
     with pytest.raises(ValueError, match="num_envs"):
         TMReleaseVectorEnv(num_envs=0)
-    with pytest.raises(ValueError, match="autoreset_mode"):
-        TMReleaseVectorEnv(num_envs=2, autoreset_mode=AutoresetMode.DISABLED)
+    for bad in ("next_step", None, 1):
+        with pytest.raises(ValueError, match="autoreset_mode must be .*NextStep"):
+            TMReleaseVectorEnv(num_envs=2, autoreset_mode=bad)
+    assert TMReleaseVectorEnv(num_envs=2, autoreset_mode="SameStep").autoreset_mode is AutoresetMode.SAME_STEP
+    for bad in (-1, 1.5, True, "3"):
+        with pytest.raises(ValueError, match="seed"):
+            venv.reset(seed=bad)
+    with pytest.raises(ValueError, match=r"seed\[1\]"):
+        venv.reset(seed=[1, -2])
     with pytest.raises(ValueError, match="seed"):
         venv.reset(seed=[1, 2, 3])
     with pytest.raises(ValueError, match="reset options"):

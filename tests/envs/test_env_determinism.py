@@ -62,10 +62,12 @@ def test_native_vector_env_matches_sync_vector_env_exactly(mode, assert_same):
 def test_vector_env_seed_list_and_unseeded_spawn():
     venv = TMReleaseVectorEnv(num_envs=3, **VARIANT)
     obs, _ = venv.reset(seed=[5, 9, 5])
+    assert venv.np_random_seed == (5, 9, 5)
     np.testing.assert_array_equal(obs[0], obs[2])
     assert not np.array_equal(obs[0], obs[1])
-    fresh = TMReleaseVectorEnv(num_envs=4, **VARIANT)
+    fresh = TMReleaseVectorEnv(num_envs=4, autoreset_mode=AutoresetMode.SAME_STEP, **VARIANT)
     o1, _ = fresh.reset()
+    assert fresh.np_random_seed == (-1,) * 4  # spawned generators have no integer seed (gym.Env's -1)
     _, _, _, _, info = fresh.step(np.zeros((4, 5)))
     noise = info["final_info"]["position_noise_enu_m"]
     assert len({tuple(row) for row in noise}) == 4  # independent streams per sub-env
@@ -92,8 +94,9 @@ def test_episode_draws_are_the_seeded_generators_stream():
     """Each episode takes random(2) (site, restitution), then standard_normal(6) (the noise) from its generator."""
     from gymnasium.utils import seeding
 
-    venv = TMReleaseVectorEnv(num_envs=3, **VARIANT)
+    venv = TMReleaseVectorEnv(num_envs=3, autoreset_mode=AutoresetMode.SAME_STEP, **VARIANT)
     _, reset_info = venv.reset(seed=9)
+    assert venv.np_random_seed == (9, 10, 11)
     _, _, _, _, info = venv.step(np.zeros((3, 5)))
     pool = venv.core.pool
     for i in range(3):

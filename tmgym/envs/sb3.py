@@ -6,8 +6,10 @@ top of :class:`~tmgym.envs.vector.TMReleaseVectorEnv`. Its episodes match a ``Du
 over ``TMReleaseEnv`` seeded alike (``venv.seed(s)`` gives sub-env i the seed s + i), key for key.
 Wrap it in ``VecMonitor`` for episode statistics and ``VecNormalize`` as usual.
 
-The sub-envs are rows of one batch, not separate objects: ``get_attr``, ``set_attr`` and
-``env_method`` act on the shared vector env and return one entry per index.
+The sub-envs are rows of one batch: ``envs[i]`` is the :class:`~tmgym.envs.vector.TMReleaseSubEnv`
+view of row i (as ``DummyVecEnv.envs[i]`` is its i-th env), and ``get_attr``, ``set_attr`` and
+``env_method`` act on those views as DummyVecEnv's do on its envs. Attributes the rows share (the
+config, the spaces, the render mode, ...) can be set only for all of them at once.
 """
 
 from __future__ import annotations
@@ -19,7 +21,7 @@ from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvObs, VecEnvStepReturn
 
 from .tm_release import info_rows
-from .vector import TMReleaseVectorEnv
+from .vector import TMReleaseSubEnv, TMReleaseVectorEnv
 
 
 class TMReleaseSB3VecEnv(VecEnv):
@@ -85,21 +87,34 @@ class TMReleaseSB3VecEnv(VecEnv):
             return [None] * self.num_envs
         return list(self.venv.render())
 
-    def _indices(self, indices: VecEnvIndices) -> list[int]:
-        return list(self._get_indices(indices))
+    @property
+    def envs(self) -> tuple[TMReleaseSubEnv, ...]:
+        """The view of each sub-env (see the module docstring)."""
+        return self.venv.envs
+
+    def _targets(self, indices: VecEnvIndices) -> list[TMReleaseSubEnv]:
+        return [self.venv.envs[i] for i in self._get_indices(indices)]
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        value = getattr(self.venv, attr_name)
-        return [value for _ in self._indices(indices)]
+        return [env.get_wrapper_attr(attr_name) for env in self._targets(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        if len(self._indices(indices)) != self.num_envs:
-            raise ValueError("set_attr: the sub-envs share one batched env; set an attribute for all of them")
-        setattr(self.venv, attr_name, value)
+        targets = self._targets(indices)
+        if attr_name in TMReleaseSubEnv.SHARED:
+            if {env.index for env in targets} != set(range(self.num_envs)):
+                raise ValueError(f"set_attr({attr_name!r}): the sub-envs share {attr_name!r} (rows of one batch); "
+                                 f"set it for all of them (indices=None)")
+            self.venv.set_attr(attr_name, value)
+            if attr_name == "render_mode":  # SB3's VecEnv keeps its own copy, which get_images reads
+                self.render_mode = value
+            return
+        for env in targets:
+            setattr(env, attr_name, value)
 
     def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
-        method = getattr(self.venv, method_name)
-        return [method(*method_args, **method_kwargs) for _ in self._indices(indices)]
+        return [env.get_wrapper_attr(method_name)(*method_args, **method_kwargs) for env in self._targets(indices)]
 
     def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
-        return [False for _ in self._indices(indices)]
+        from stable_baselines3.common.env_util import is_wrapped
+
+        return [is_wrapped(env, wrapper_class) for env in self._targets(indices)]
