@@ -307,16 +307,14 @@ def test_pickled_env_continues_identically():
         _assert_same(vclone.step(np.full((N, 5), 0.3)), venv.step(np.full((N, 5), 0.3)))
 
 
-def test_forkserver_workers_make_the_env_by_spec_or_prefixed_id():
+def test_spawned_workers_make_the_env_by_spec_or_prefixed_id():
     """Gymnasium tests/vector/test_async_vector_env.py (workers started another way than fork) and the issue's
     finding: a forkserver or spawn worker imports only what its env function references, so the plain id is
     unknown there (Gymnasium 1.x loads no plugins). The registered spec, which ``make_vec(..., "async")`` sends,
     or the ``tmgym:`` prefix work. The env functions reference gymnasium alone (no tmgym import in the worker)."""
-    if "forkserver" not in multiprocessing.get_all_start_methods():
-        pytest.skip("no forkserver start method on this platform")
     fns = [functools.partial(gym.make, gym.spec(ENV_ID), **VARIANT),  # what make_vec(async) runs in a worker
            functools.partial(gym.make, "tmgym:" + ENV_ID, **VARIANT)]
-    workers = AsyncVectorEnv(fns, context="forkserver")
+    workers = AsyncVectorEnv(fns, context="spawn")
     local = SyncVectorEnv(fns)
     try:
         _assert_same(workers.reset(seed=5), local.reset(seed=5))
@@ -325,6 +323,7 @@ def test_forkserver_workers_make_the_env_by_spec_or_prefixed_id():
             _assert_same(workers.step(actions), local.step(actions))
     finally:
         workers.close()
-    with multiprocessing.get_context("forkserver").Pool(1) as pool, \
+    method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
+    with multiprocessing.get_context(method).Pool(1) as pool, \
             pytest.raises(gym.error.NamespaceNotFound, match="tmgym"):  # AsyncVectorEnv would only see the pipe close
         pool.apply(gym.make, (ENV_ID,), VARIANT)
