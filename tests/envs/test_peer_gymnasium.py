@@ -190,15 +190,16 @@ def test_each_sub_env_renders_its_own_episode(mode, monkeypatch):
 
 WRAPPER_CASES = [
     ("ClipAction", {}),
-    ("RescaleAction", {"min_action": 0.0, "max_action": 2.0}),
+    ("RescaleAction", {"min_action": np.float32(0.0), "max_action": np.float32(2.0)}),
     ("ClipReward", {"min_reward": -2.0, "max_reward": 0.0}),  # holds 0, the reward of a NEXT_STEP reset step, which
     # SyncVectorEnv sets without the single-env wrapper while the vector wrapper clips it (any env, Gymnasium's design)
     ("DtypeObservation", {"dtype": np.float64}),
     ("FlattenObservation", {}),
-    ("RescaleObservation", {"min_obs": -1.0, "max_obs": 1.0}),
+    ("RescaleObservation", {"min_obs": np.float32(-1.0), "max_obs": np.float32(1.0)}),
 ]
 
 
+@pytest.mark.filterwarnings("ignore:overflow encountered in cast:RuntimeWarning")  # Box(float32 -> float64) itself
 @pytest.mark.parametrize("wrapper_name, kwargs", WRAPPER_CASES, ids=[c[0] for c in WRAPPER_CASES])
 def test_vector_wrappers_on_the_default_env_match_wrapped_single_envs(wrapper_name, kwargs):
     """Gymnasium tests/wrappers/vector/test_vector_wrappers.py::test_vector_wrapper_equivalence: the vector wrapper
