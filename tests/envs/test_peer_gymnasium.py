@@ -145,6 +145,8 @@ def test_call_get_attr_and_set_attr_act_on_sub_env_views():
     assert native.render_mode == "rgb_array"
     with pytest.raises(ValueError, match="same value"):
         native.set_attr("render_mode", [None, "rgb_array", None])
+    with pytest.raises(ValueError, match="render_mode must be one of"):
+        native.set_attr("render_mode", "ascii")
     with pytest.raises(ValueError, match="'config' is shared"):
         native.set_attr("config", native.config)
     with pytest.raises(ValueError, match="one value per sub-env"):

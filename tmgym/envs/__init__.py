@@ -2,7 +2,11 @@
 
 Importing this package only registers the environment (cheap); the classes load on first use:
 ``TMReleaseEnv`` (single), ``TMReleaseVectorEnv`` (native ``gymnasium.vector.VectorEnv``, the
-registered ``vector_entry_point``), ``TMReleaseSB3VecEnv`` (stable-baselines3 ``VecEnv``).
+registered ``vector_entry_point``, Gymnasium's NEXT_STEP autoreset by default) with its per-sub-env
+views ``TMReleaseSubEnv``, and ``TMReleaseSB3VecEnv`` (stable-baselines3 ``VecEnv``).
+
+The id exists only where this package was imported (Gymnasium 1.x loads no plugins): in worker
+processes started by forkserver or spawn, make it as ``"tmgym:" + ENV_ID``, which imports it first.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ if ENV_ID not in registry:
 _LAZY = {
     "TMReleaseEnv": "tm_release",
     "TMReleaseVectorEnv": "vector",
+    "TMReleaseSubEnv": "vector",
     "TMReleaseSB3VecEnv": "sb3",
     "TMReleaseConfig": "config",
     "load_config": "config",

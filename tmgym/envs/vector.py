@@ -241,6 +241,8 @@ class TMReleaseVectorEnv(VectorEnv):
                 raise ValueError(f"set_attr({name!r}): the sub-envs share {name!r} (they are rows of one batch); "
                                  f"give every sub-env the same value")
             TMReleaseSubEnv.check_settable(name)
+            if name == "render_mode" and values[0] is not None and values[0] not in RENDER_MODES:
+                raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {values[0]!r}")
             setattr(self, name, values[0])
             return
         for env, value in zip(self.envs, values):
@@ -315,9 +317,11 @@ class TMReleaseVectorEnv(VectorEnv):
         ended = self._ended
         if ended.any():
             if self.autoreset_mode == AutoresetMode.DISABLED:
-                raise RuntimeError(f"the episodes of sub-envs {np.flatnonzero(ended).tolist()} have ended (one release "
-                                   f"per episode) and autoreset_mode is DISABLED: call reset(), or reset(options="
-                                   f"{{'reset_mask': mask}}) with mask True for them, before the next step")
+                idx = np.flatnonzero(ended)
+                which = f"{idx[:8].tolist()}{' ...' if idx.size > 8 else ''} ({idx.size} of {self.num_envs})"
+                raise RuntimeError(f"the episodes of sub-envs {which} have ended (one release per episode) and "
+                                   f"autoreset_mode is DISABLED: call reset(), or reset(options={{'reset_mask': mask}}) "
+                                   f"with mask True for them, before the next step")
             if ended.all():
                 return self._next_step_reset()
             return self._next_step_mixed(actions, ended)
