@@ -74,12 +74,18 @@ def test_registration_forms():
     assert isinstance(venv, TMReleaseVectorEnv) and venv.spec.id == ENV_ID
     sync = gym.make_vec(ENV_ID, num_envs=2, vectorization_mode="sync", **SMALL)
     assert isinstance(sync, gym.vector.SyncVectorEnv)
-    # a fresh interpreter: "module:id" imports tmgym itself, as rl-zoo3's --gym-packages tmgym does
-    code = ("import gymnasium as gym; e = gym.make('tmgym:tmgym/TMRelease-v0'); o, _ = e.reset(seed=0); "
-            "import importlib; importlib.import_module('tmgym'); print(o.shape, gym.make('tmgym/TMRelease-v0').spec.id)")
-    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True, timeout=120)
-    assert out.returncode == 0, out.stderr
-    assert out.stdout.split() == ["(14,)", ENV_ID]
+    # a fresh interpreter, as a forkserver or spawn worker: the plain id is unknown until tmgym is imported; the
+    # registered spec, which gym.make_vec(..., vectorization_mode="async") sends each worker, imports it through its
+    # entry point (the "tmgym:" prefix is checked in real workers in test_peer_gymnasium.py and test_peer_sb3.py)
+    code = ("import pickle, sys, gymnasium as gym\n"
+            "try:\n    gym.make('tmgym/TMRelease-v0')\nexcept gym.error.NamespaceNotFound:\n    print('unknown')\n"
+            "assert 'tmgym' not in sys.modules\n"
+            "o, _ = gym.make(pickle.loads(sys.stdin.buffer.read())).reset(seed=0)\n"
+            "print(o.shape, gym.make('tmgym/TMRelease-v0').spec.id)")
+    out = subprocess.run([sys.executable, "-c", code], cwd=REPO, input=pickle.dumps(gym.spec(ENV_ID)),
+                         capture_output=True, timeout=120)
+    assert out.returncode == 0, out.stderr.decode()
+    assert out.stdout.decode().split() == ["unknown", "(14,)", ENV_ID]
 
 
 def test_vector_env_default_is_gymnasiums_next_step():

@@ -310,23 +310,23 @@ def test_pickled_env_continues_identically():
         _assert_same(vclone.step(np.full((N, 5), 0.3)), venv.step(np.full((N, 5), 0.3)))
 
 
-def test_spawned_workers_make_the_env_by_spec_or_prefixed_id():
+def test_forkserver_workers_need_the_prefixed_id():
     """Gymnasium tests/vector/test_async_vector_env.py (workers started another way than fork) and the issue's
     finding: a forkserver or spawn worker imports only what its env function references, so the plain id is
-    unknown there (Gymnasium 1.x loads no plugins). The registered spec, which ``make_vec(..., "async")`` sends,
-    or the ``tmgym:`` prefix work. The env functions reference gymnasium alone (no tmgym import in the worker)."""
-    fns = [functools.partial(gym.make, gym.spec(ENV_ID), **VARIANT),  # what make_vec(async) runs in a worker
-           functools.partial(gym.make, "tmgym:" + ENV_ID, **VARIANT)]
-    workers = AsyncVectorEnv(fns, context="spawn")
-    local = SyncVectorEnv(fns)
-    try:
-        _assert_same(workers.reset(seed=5), local.reset(seed=5))
-        for _ in range(2):
-            actions = np.full((2, 5), 0.1)
-            _assert_same(workers.step(actions), local.step(actions))
-    finally:
-        workers.close()
+    unknown there (Gymnasium 1.x loads no plugins), while the ``tmgym:`` prefix works and gives what the same env
+    gives here. The env functions reference gymnasium alone. (make_vec(..., "async") sends the registered spec,
+    which is checked in a fresh interpreter by test_env_checkers.py::test_registration_forms.)"""
     method = "forkserver" if "forkserver" in multiprocessing.get_all_start_methods() else "spawn"
     with multiprocessing.get_context(method).Pool(1) as pool, \
             pytest.raises(gym.error.NamespaceNotFound, match="tmgym"):  # AsyncVectorEnv would only see the pipe close
         pool.apply(gym.make, (ENV_ID,), VARIANT)
+    fns = [functools.partial(gym.make, "tmgym:" + ENV_ID, **VARIANT)]
+    workers = AsyncVectorEnv(fns, context=method)
+    local = SyncVectorEnv(fns)
+    try:
+        _assert_same(workers.reset(seed=5), local.reset(seed=5))
+        for _ in range(2):
+            actions = np.full((1, 5), 0.1)
+            _assert_same(workers.step(actions), local.step(actions))
+    finally:
+        workers.close()
