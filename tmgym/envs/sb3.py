@@ -9,7 +9,9 @@ Wrap it in ``VecMonitor`` for episode statistics and ``VecNormalize`` as usual.
 The sub-envs are rows of one batch: ``envs[i]`` is the :class:`~tmgym.envs.vector.TMReleaseSubEnv`
 view of row i (as ``DummyVecEnv.envs[i]`` is its i-th env), and ``get_attr``, ``set_attr`` and
 ``env_method`` act on those views as DummyVecEnv's do on its envs. Attributes the rows share (the
-config, the spaces, the render mode, ...) can be set only for all of them at once.
+config, the spaces, the render mode, ...) can be set only for all of them at once. After a step,
+``render()`` draws each sub-env's finished release (a DummyVecEnv's envs have already reset and draw
+the new episode).
 """
 
 from __future__ import annotations
