@@ -290,8 +290,8 @@ def test_dict_info_to_list(mode):
     a, b = vector_wrappers.DictInfoToList(native), vector_wrappers.DictInfoToList(sync)
     _assert_same(a.reset(seed=4), b.reset(seed=4))
     for _ in range(2):
-        *out_a, infos_a = a.step(np.zeros((N, 5)))
-        *out_b, infos_b = b.step(np.zeros((N, 5)))
+        *_, infos_a = a.step(np.zeros((N, 5)))
+        *_, infos_b = b.step(np.zeros((N, 5)))
         _assert_same(infos_a, infos_b)
         assert len(infos_a) == N
 
