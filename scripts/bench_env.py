@@ -110,7 +110,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.max_time is not None:  # a longer limit is asked for on purpose here; its reward warning is known
         warnings.filterwarnings("ignore", category=RewardCliffWarning)
 
-    native = TMReleaseVectorEnv(num_envs=n, config=args.config, **overrides)
+    native = TMReleaseVectorEnv(num_envs=n, config=args.config, autoreset_mode=AutoresetMode.SAME_STEP, **overrides)
     sync = gym.make_vec("tmgym/TMRelease-v0", num_envs=n, vectorization_mode="sync",
                         vector_kwargs={"autoreset_mode": AutoresetMode.SAME_STEP}, config=args.config, **overrides)
     sb3 = TMReleaseSB3VecEnv(num_envs=n, config=args.config, **overrides)

@@ -271,3 +271,17 @@ def test_property_real_actions_are_clipped_exactly_where_outside(values, kind):
     assert single and a.shape == (1, 3)
     np.testing.assert_array_equal(a[0], np.clip(want, -1.0, 1.0))
     assert bool(clipped[0]) == bool(np.any(np.abs(want) > 1.0))
+
+
+def test_a_refused_vector_reset_takes_no_seed():
+    """The vector env checks its options before it reseeds: after a refused reset(seed=99, ...) the sub-envs
+    draw what they would have drawn without it (the oracle is a twin env that never saw the bad call)."""
+    config = {**FIXED, "sites": {"kind": "uniform", "n_sites": 50}, "restitution": [0.05, 0.5]}
+    plain, refused = gym.make_vec(ENV_ID, num_envs=3, **config), gym.make_vec(ENV_ID, num_envs=3, **config)
+    plain.reset(seed=5)
+    refused.reset(seed=5)
+    with pytest.raises(ValueError, match=r"reset options: restitution must lie in \[0, 1\)"):
+        refused.reset(seed=99, options={"restitution": 2.0})
+    a, b = plain.reset()[1], refused.reset()[1]
+    np.testing.assert_array_equal(a["restitution"], b["restitution"])
+    np.testing.assert_array_equal(a["site_lat_deg"], b["site_lat_deg"])

@@ -75,7 +75,7 @@ def test_dispersion_has_the_configured_size_and_is_applied(distribution):
                         noise={"distribution": distribution, "position_std_m": 10.0, "velocity_std_mps": 0.01})
     venv.reset(seed=123)
     _, _, _, _, info = venv.step(np.zeros((600, 5)))
-    fi = info["final_info"]
+    fi = info  # NEXT_STEP (the default): the step's own info carries the outcome
     pos_noise, vel_noise = fi["position_noise_enu_m"], fi["velocity_noise_enu_mps"]
     # 1800 draws per quantity: the sample std is within 5 % of the configured one (about 3 sigma)
     assert np.std(pos_noise) == pytest.approx(10.0, rel=0.05)

@@ -35,7 +35,7 @@ from gymnasium.vector.utils import batch_space
 
 from . import observation as _obs
 from .config import TMReleaseConfig, load_config
-from .core import Episodes, ReleaseCore, StepOutcome
+from .core import Episodes, ReleaseCore, StepOutcome, check_reset_options
 from .site_pool import SiteTable
 from .tm_release import RENDER_MODES, TMReleaseEnv
 
@@ -289,6 +289,7 @@ class TMReleaseVectorEnv(VectorEnv):
         n = self.num_envs
         options = dict(options) if options else {}
         mask = _reset_mask(options.pop("reset_mask"), n) if "reset_mask" in options else None
+        check_reset_options(options or None, n)  # every option named before any generator changes
         if mask is None or mask.all():
             rows = np.arange(n)
             self._seed(seed, rows)
