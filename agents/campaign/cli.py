@@ -6,9 +6,13 @@
     tmgym-campaign report SPEC                                          # maps + best/worst sites table
     tmgym-campaign status SPEC
 
-Rerunning ``run`` resumes: written chunks are skipped. Exit status: 0 done, 1 some chunks failed
-(listed, and in <output_dir>/_failures.json), 2 refused (bad spec, Ray missing, another spec's
-dataset), 130 interrupted (rerun to resume).
+Rerunning ``run`` resumes: written chunks are skipped. Ctrl-C or SIGTERM stops cleanly under every
+executor (the chunks in flight are dropped, the summary is printed). Without --address the run starts
+its own local Ray instance (--workers CPUs), even if a cluster runs on this machine, and says so; with
+--address (or RAY_ADDRESS) it joins that cluster and says so, --workers capping the chunks at once.
+Relative paths (output_dir, report_dir, --output-dir, --report-dir) are relative to the working
+directory. Exit status: 0 done, 1 some chunks failed (listed, and in <output_dir>/_failures.json),
+2 refused (bad spec, Ray missing, another spec's dataset), 130 interrupted (rerun to resume).
 """
 
 from __future__ import annotations
@@ -27,24 +31,30 @@ def _parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="run or resume a campaign")
     run.add_argument("spec", help="campaign YAML (configs/campaigns/*.yaml)")
     where = run.add_mutually_exclusive_group()
-    where.add_argument("--address", help="address of an existing Ray cluster (default: start a local one)")
+    where.add_argument("--address", help="join the Ray cluster at this address (default: RAY_ADDRESS if set, else "
+                       "start a local Ray instance of this run's own)")
     where.add_argument("--local", action="store_true", help="a local process pool instead of Ray")
     where.add_argument("--serial", action="store_true", help="one process, no pool (debugging, baselines)")
-    run.add_argument("--workers", type=int, help="processes / local Ray CPUs (default: all cores)")
+    run.add_argument("--workers", type=int, help="processes (--local), CPUs of the local Ray instance, or with "
+                     "--address the most chunks running at once (default: all cores / the whole cluster)")
     run.add_argument("--threads-per-worker", type=int, default=1, help="simulator threads per chunk (default 1)")
-    run.add_argument("--output-dir", help="dataset folder (overrides the spec's output_dir)")
+    run.add_argument("--output-dir", help="dataset folder (overrides the spec's output_dir; relative to the working "
+                     "directory)")
     run.add_argument("--retries", type=int, help="extra attempts of a failing chunk (overrides the spec)")
     run.add_argument("--max-chunks", type=int, help="stop after this many new chunks (rerun to go on)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     rep = sub.add_parser("report", help="maps and tables from a campaign's dataset")
     rep.add_argument("spec")
-    rep.add_argument("--output-dir", help="dataset folder (overrides the spec's output_dir)")
-    rep.add_argument("--report-dir", help="where the PNGs and tables go (overrides the spec's report_dir)")
+    rep.add_argument("--output-dir", help="dataset folder (overrides the spec's output_dir; relative to the working "
+                     "directory)")
+    rep.add_argument("--report-dir", help="where the PNGs and tables go (overrides the spec's report_dir; relative "
+                     "to the working directory)")
 
     st = sub.add_parser("status", help="chunks written, failed and left")
     st.add_argument("spec")
-    st.add_argument("--output-dir", help="dataset folder (overrides the spec's output_dir)")
+    st.add_argument("--output-dir", help="dataset folder (overrides the spec's output_dir; relative to the working "
+                    "directory)")
     return p
 
 

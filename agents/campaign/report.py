@@ -285,11 +285,9 @@ def _summary_table(stats: pd.DataFrame, gains: pd.DataFrame | None) -> list[str]
 
 
 def _shown(path: Path) -> str:
-    """A path as shown in a report: relative to the project root when inside it."""
-    from tmgym.envs.config import PROJECT_ROOT
-
+    """A path as shown in a report: relative to the working directory (where output paths start) when inside it."""
     try:
-        return str(Path(path).resolve().relative_to(PROJECT_ROOT))
+        return str(Path(path).resolve().relative_to(Path.cwd().resolve()))
     except ValueError:
         return str(path)
 

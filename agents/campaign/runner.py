@@ -2,8 +2,11 @@
 
 Executors (all over the same :func:`agents.campaign.worker.run_chunk`):
 
-* ``"ray"`` (default) — Ray tasks, one CPU each, on a local Ray instance started here (all cores
-  of this machine, or ``workers``) or on an existing cluster (``address``). Ray retries a chunk
+* ``"ray"`` (default) — Ray tasks, one CPU each. Without ``address`` (and without ``RAY_ADDRESS``
+  in the environment) the run starts its own local Ray instance with ``workers`` CPUs (default: all
+  cores), even when a cluster started by ``ray start`` runs on this machine: it never joins one
+  silently, and says so when one is there. With ``address`` (or ``RAY_ADDRESS``) it joins that
+  cluster and says so; ``workers`` then caps the chunks running at once. Ray retries a chunk
   that raises (``max_retries`` = spec.retries, ``retry_exceptions``) and reschedules work lost
   with a node; the number of tasks in flight is bounded with ``ray.wait``.
 * ``"local"`` — a ``concurrent.futures.ProcessPoolExecutor`` (spawned processes, no Ray); a
@@ -21,6 +24,7 @@ import concurrent.futures as cf
 import multiprocessing
 import os
 import signal
+import sys
 import threading
 import time
 import traceback
@@ -68,6 +72,7 @@ class RunSummary:
     trajectories: int = 0
     wall_s: float = 0.0
     interrupted: bool = False
+    ray: dict[str, Any] | None = None  # where a Ray run ran: address, joined (an existing cluster) or not, CPUs
 
     @property
     def complete(self) -> bool:
@@ -205,19 +210,108 @@ def _ray_task(key: str, ctx_holder: list, fn: ChunkFn, chunk: Chunk) -> bytes:
     return _work(fn, ctx, chunk)
 
 
-def _ray(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, workers: int | None = None,
-         address: str | None = None, **_: Any) -> Iterator[Outcome]:
+def say(message: str) -> None:
+    """A notice for the person running the campaign (stderr; stdout stays for data)."""
+    print(f"tmgym-campaign: {message}", file=sys.stderr, flush=True)
+
+
+def running_ray_cluster() -> str | None:
+    """The address of the cluster a plain ``ray.init()`` would join on this machine (the last ``ray start``,
+    if its GCS still runs), else None. Uses Ray's own lookup, which is private API: None if it moved."""
+    try:
+        from ray._private import services
+
+        found = services.find_bootstrap_address(None)
+        if found and found in services.find_gcs_addresses():
+            return found
+    except Exception:  # noqa: BLE001 - a notice only; Ray's internals may change
+        return None
+    return None
+
+
+def _gcs_address(ray) -> str | None:
+    try:
+        return str(ray.get_runtime_context().gcs_address)
+    except Exception:  # noqa: BLE001 - e.g. a Ray client connection (ray://) has none to show
+        return None
+
+
+def _cpus(ray) -> int:
+    return max(1, int(ray.cluster_resources().get("CPU", 1)))
+
+
+def _ray_address(address: str | None) -> tuple[str | None, str]:
+    """The cluster to join and where its address came from: ``address``, else ``RAY_ADDRESS``, else none."""
+    if address:
+        return address, "--address"
+    if os.environ.get("RAY_ADDRESS"):
+        return os.environ["RAY_ADDRESS"], "RAY_ADDRESS"
+    return None, ""
+
+
+def _ray_init(address: str | None, workers: int | None) -> None:
+    """Join the cluster at ``address``, or start a local instance of ``workers`` CPUs that joins nothing.
+
+    ``ray.init`` installs Ray's own SIGTERM handler (``sys.exit``), so a SIGTERM while it connects
+    arrives as SystemExit: it becomes the stop it was meant to be."""
     import ray
 
-    started = False
-    if not ray.is_initialized():
+    try:
         if address:
             ray.init(address=address, log_to_driver=False)
-        else:
-            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False)
-        started = True
+            return
+        other = running_ray_cluster()
+        if other:
+            say(f"a Ray cluster is running on this machine ({other}); this run does not join it but starts its "
+                f"own local Ray instance{f' with {workers} CPUs' if workers else ''}. To run on that cluster "
+                f"instead, pass --address {other}")
+        ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False)
+    except SystemExit as exc:
+        if ray.is_initialized():
+            ray.shutdown()
+        if exc.code == signal.SIGTERM:
+            raise KeyboardInterrupt(f"signal {signal.SIGTERM}") from None
+        raise
+
+
+def _connect_ray(workers: int | None, address: str | None, stopper: "_StopOnSignal | None") -> dict[str, Any]:
+    """Connect this process to Ray as the module docstring says, and say how; returns what it did (for the
+    run log). The run's own SIGTERM handler, which ``ray.init`` replaces, is put back."""
+    import ray
+
+    if ray.is_initialized():
+        info = {"address": _gcs_address(ray), "joined": True, "started": False, "cpus": _cpus(ray),
+                "max_in_flight": workers}
+        say(f"using the Ray instance this process is already connected to ({info['address']}, {info['cpus']} "
+            f"CPUs{f'; at most {workers} chunks at a time' if workers else ''})")
+        return info
+    address, source = _ray_address(address)
     try:
-        cpus = max(1, int(ray.cluster_resources().get("CPU", 1)))
+        _ray_init(address, workers)
+    finally:
+        if stopper is not None:
+            stopper.install()
+    info = {"address": _gcs_address(ray), "joined": bool(address), "started": not address, "cpus": _cpus(ray),
+            "max_in_flight": workers if address else None}
+    if address:
+        say(f"joined the Ray cluster at {address} (from {source}): {info['cpus']} CPUs"
+            + (f"; at most {workers} chunks at a time (--workers)" if workers else ""))
+    else:
+        say(f"started a local Ray instance with {info['cpus']} CPUs ({info['address']}); it stops with the run")
+    return info
+
+
+def _ray(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, workers: int | None = None,
+         address: str | None = None, stopper: "_StopOnSignal | None" = None, notes: dict | None = None,
+         **_: Any) -> Iterator[Outcome]:
+    import ray
+
+    started_here = not ray.is_initialized()
+    try:
+        info = _connect_ray(workers, address, stopper)
+        if notes is not None:
+            notes["ray"] = info
+        in_flight = 2 * info["cpus"] if info["max_in_flight"] is None else info["max_in_flight"]
         remote = ray.remote(_ray_task).options(num_cpus=ctx.threads_per_worker, max_retries=retries,
                                                retry_exceptions=True)
         holder = [ray.put(ctx)]
@@ -225,7 +319,7 @@ def _ray(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, w
         pending: dict[Any, Chunk] = {}
         try:
             while todo or pending:
-                while todo and len(pending) < 2 * cpus:
+                while todo and len(pending) < in_flight:
                     c = todo.pop()
                     pending[remote.remote(ctx.key, holder, fn, c)] = c
                 done, _ = ray.wait(list(pending), num_returns=1)
@@ -239,8 +333,8 @@ def _ray(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, w
             for ref in pending:
                 ray.cancel(ref, force=True)
     finally:
-        if started:
-            ray.shutdown()
+        if started_here:
+            ray.shutdown()  # disconnects from a joined cluster; stops an instance started here
 
 
 _RUN = {"serial": _serial, "local": _local, "ray": _ray}
@@ -270,9 +364,15 @@ class _StopOnSignal:
         if self.event.is_set():
             raise KeyboardInterrupt("stop requested")
 
-    def __enter__(self) -> "_StopOnSignal":
+    def install(self) -> None:
+        """Put this handler (back) in place, e.g. after a library replaced it (``ray.init`` does)."""
         if threading.current_thread() is threading.main_thread():
-            self._old = {sig: signal.signal(sig, self._handle) for sig in self.SIGNALS}
+            for sig in self.SIGNALS:
+                old = signal.signal(sig, self._handle)
+                self._old.setdefault(sig, old)
+
+    def __enter__(self) -> "_StopOnSignal":
+        self.install()
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -357,19 +457,21 @@ def run_campaign(spec: "CampaignSpec | str | Path", *, executor: str = "ray", ad
                    dynamic_ncols=True, smoothing=0.05)
         t_start = time.perf_counter()
         stopper = _StopOnSignal()
+        notes: dict[str, Any] = {}
         try:
             with stopper:
                 for out in _RUN[executor](ctx, todo, spec.retries, chunk_fn, workers=workers, address=address,
-                                          stop=stopper.event):
+                                          stop=stopper.event, stopper=stopper, notes=notes):
                     _record(root, out, summary, bar, t_start, stopper)
         except KeyboardInterrupt:
             summary.interrupted = True
         finally:
             bar.close()
+            summary.ray = notes.get("ray")
     summary.wall_s = time.perf_counter() - t0
     storage.write_failures(root, summary.failures)
     record.update(finished=time.strftime("%Y-%m-%dT%H:%M:%S%z"), written=summary.written,
                   failed=len(summary.failures), trajectories=summary.trajectories, wall_s=round(summary.wall_s, 3),
-                  interrupted=summary.interrupted)
+                  interrupted=summary.interrupted, **({"ray": summary.ray} if summary.ray else {}))
     storage.append_run_log(root, record)
     return summary

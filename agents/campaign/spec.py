@@ -5,6 +5,12 @@ command line (``--output-dir`` overrides ``output_dir``). Everything that can be
 checked here, before anything runs: an unknown policy, a shape file that is not there, a
 negative or zero count, an unknown environment key all raise :class:`SpecError` naming the key
 and the allowed values.
+
+Paths: a relative ``output_dir`` or ``report_dir`` (and the defaults ``results/campaigns/<name>`` and
+``reports/campaigns/<name>``) is relative to the current working directory of the process that runs or
+reports, never to where the package is installed; absolute paths are used as given. Input paths (the
+spec itself, shape files, PPO models) are looked up in the working directory first, then in the project
+root, so the shipped ``configs/`` and ``../shared`` paths work from anywhere.
 """
 
 from __future__ import annotations
@@ -19,7 +25,7 @@ from typing import Annotated, Any, Literal, Union
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from tmgym.envs.config import PROJECT_ROOT, check_site_list, resolve_path
+from tmgym.envs.config import check_site_list, resolve_path
 
 #: Policies every campaign knows by name (see agents.policies.make_policy); anything else is a model path.
 BUILTIN_POLICIES = ("analytic", "nominal", "oracle")
@@ -190,8 +196,10 @@ class CampaignSpec(_Strict):
                                    "(agents.policies.OracleSettings keys: samples, population, iterations, ...)")
     seed: int = Field(0, ge=0, lt=2**63)
     retries: int = Field(2, ge=0, le=100, description="extra attempts of a chunk that raises")
-    output_dir: str | None = Field(None, description="dataset folder (default results/campaigns/<name>)")
-    report_dir: str | None = Field(None, description="report folder (default reports/campaigns/<name>)")
+    output_dir: str | None = Field(None, description="dataset folder (default results/campaigns/<name>); "
+                                   "relative to the working directory")
+    report_dir: str | None = Field(None, description="report folder (default reports/campaigns/<name>); "
+                                   "relative to the working directory")
 
     @field_validator("name")
     @classmethod
@@ -324,10 +332,12 @@ class CampaignSpec(_Strict):
 
     @property
     def output_path(self) -> Path:
+        """The dataset folder: ``output_dir`` (default results/campaigns/<name>) from the working directory."""
         return resolve_out(self.output_dir or f"results/campaigns/{self.name}")
 
     @property
     def report_path(self) -> Path:
+        """The report folder: ``report_dir`` (default reports/campaigns/<name>) from the working directory."""
         return resolve_out(self.report_dir or f"reports/campaigns/{self.name}")
 
     def policy(self, name: str) -> PolicySpec:
@@ -357,9 +367,10 @@ def restitution_key(e: float) -> int:
 
 
 def resolve_out(path: str | Path) -> Path:
-    """An output folder: absolute as given, else relative to the project root."""
+    """An output folder as an absolute path: as given if absolute, else from the current working directory
+    (where the user ran the command, not where the package is installed)."""
     p = Path(path).expanduser()
-    return p if p.is_absolute() else PROJECT_ROOT / p
+    return p if p.is_absolute() else Path.cwd() / p
 
 
 def _error_text(exc: ValidationError) -> str:
