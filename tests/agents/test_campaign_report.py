@@ -7,11 +7,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
-from agents.campaign import read_dataset, run_campaign
-from agents.campaign.report import write_report
+from agents.campaign import read_dataset
+from agents.campaign.cli import main as cli_main
 from agents.campaign.stats import feature_correlations, policy_gain, rank_sites, site_statistics
 from agents.evaluation import summarise
+
+REPO = Path(__file__).resolve().parents[2]
 
 
 def synthetic(n_sites: int = 4, n: int = 20, seed: int = 0) -> pd.DataFrame:
@@ -85,12 +88,18 @@ def test_ranking_and_reasons_follow_the_features():
     assert "low slope" in best.iloc[0]["reasons"] and "radius" not in best.iloc[0]["reasons"]
 
 
-def test_report_files(tmp_path):
+def test_report_files(tmp_path, monkeypatch):
+    """Run and report through the command line from a working directory outside the checkout, with relative
+    output_dir and report_dir: both land in that directory (issue #17: they went into the install folder)."""
     spec = {"name": "rep", "sites": {"kind": "lattice", "n_sites": 60}, "policies": ["analytic", "nominal"],
             "restitution": [0.1], "releases_per_site": 4, "chunk_size": 4, "seed": 1,
-            "output_dir": str(tmp_path / "data"), "report_dir": str(tmp_path / "report")}
-    run_campaign(spec, executor="serial", progress=False)
-    out = write_report(spec)
+            "output_dir": "data", "report_dir": "report"}
+    (tmp_path / "rep.yaml").write_text(yaml.safe_dump(spec))
+    monkeypatch.chdir(tmp_path)
+    assert cli_main(["run", "rep.yaml", "--serial", "--no-progress"]) == 0
+    assert cli_main(["report", "rep.yaml"]) == 0
+    out = tmp_path / "report"
+    assert not (REPO / "data").exists() and not (REPO / "report").exists()
     names = {p.name for p in out.iterdir()}
     for q in ("settling_time", "cep90_miss", "escape_probability", "gain_over_analytic"):
         for kind in ("map", "body"):
@@ -109,3 +118,4 @@ def test_report_files(tmp_path):
     readme = (out / "README.md").read_text()
     assert "120 of 120 chunks, 480 of 480 trajectories" in readme
     assert "60 (lattice)" in readme and "map_gain_over_analytic.png" in readme
+    assert "- dataset: `data` —" in readme  # shown as given, relative to the working directory

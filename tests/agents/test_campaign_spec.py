@@ -131,3 +131,23 @@ def test_result_hash_tracks_what_decides_results(tmp_path):
     assert load_spec(base(tmp_path, retries=7, output_dir=str(tmp_path / "elsewhere"))).result_hash == h
     assert load_spec(base(tmp_path, seed=4)).result_hash != h
     assert load_spec(base(tmp_path, env={"noise": "none"})).result_hash != h
+
+
+def test_relative_output_paths_resolve_against_the_working_directory(tmp_path, monkeypatch):
+    """Issue #17: relative output_dir / report_dir (and their defaults) went to the package's install folder."""
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    rel = load_spec(base(tmp_path, output_dir="data/ds", report_dir="rep"))
+    assert rel.output_path == work / "data" / "ds" and rel.report_path == work / "rep"
+    default = load_spec(base(tmp_path, output_dir=None))
+    assert default.output_path == work / "results" / "campaigns" / "t"
+    assert default.report_path == work / "reports" / "campaigns" / "t"
+    absolute = load_spec(base(tmp_path, output_dir=str(tmp_path / "abs"), report_dir=str(tmp_path / "r")))
+    assert absolute.output_path == tmp_path / "abs" and absolute.report_path == tmp_path / "r"
+    # the shipped spec names relative folders: from elsewhere they land there, not in the checkout
+    shipped = load_spec(REPO / "configs/campaigns/nominal_small.yaml")
+    assert shipped.output_path == work / "results" / "campaigns" / "nominal_small"
+    assert shipped.report_path == work / "reports" / "campaigns" / "nominal_small"
+    monkeypatch.chdir(tmp_path)  # resolved when used, from the working directory of that moment
+    assert rel.output_path == tmp_path / "data" / "ds"
