@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -21,6 +22,8 @@ from agents.campaign import load_spec, make_chunks, read_dataset, run_campaign
 from agents.campaign import storage
 from agents.campaign.cli import main as cli_main
 from agents.campaign.worker import run_chunk
+
+from campaign_helpers import require, start_ray_head, stop_ray_head
 
 REPO = Path(__file__).resolve().parents[2]
 CASTALIA = REPO.parent / "shared" / "shapes" / "castalia.obj"
@@ -52,11 +55,22 @@ def assert_same_dataset(a: Path, b: Path) -> None:
 
 
 @pytest.fixture(scope="module")
-def ray_2cpu():
-    ray = pytest.importorskip("ray")
+def ray_head():
+    """A real 2-CPU Ray cluster (``ray start --head``) in a private folder, stopped at the end of the module."""
+    head = start_ray_head(num_cpus=2)
+    try:
+        yield head
+    finally:
+        stop_ray_head(head)
+
+
+@pytest.fixture(scope="module")
+def ray_2cpu(ray_head):
+    """This process connected to :func:`ray_head` (one cluster start serves every Ray test here)."""
+    ray = require("ray")
     if ray.is_initialized():
         ray.shutdown()
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    ray.init(address=ray_head.address, log_to_driver=False)
     # the failure-injecting chunk functions below live in this test module; ship them by value
     ray.cloudpickle.register_pickle_by_value(sys.modules[__name__])
     yield ray
@@ -200,23 +214,107 @@ def test_resume_after_a_kill_gives_the_same_dataset(tmp_path):
     assert log[-1]["skipped"] == written and log[-1]["written"] == LONG_CHUNKS - written
 
 
-def test_sigterm_stops_cleanly_and_says_so(tmp_path):
-    spec = tiny(tmp_path, name="term", **LONG)
-    spec_path = tmp_path / "term.yaml"
-    spec_path.write_text(yaml.safe_dump(spec))
-    root = tmp_path / "term"
-    proc = subprocess.Popen([sys.executable, "-m", "agents.campaign.cli", "run", str(spec_path), "--serial",
-                             "--no-progress"], cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 300
-    while not storage.chunk_files(root) and proc.poll() is None and time.monotonic() < deadline:
-        time.sleep(0.002)
-    proc.terminate()
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
-    assert "interrupted: rerun the same command to resume" in err
+SUMMARY_LINE = re.compile(r"^(\d+) chunks written, 0 already there, 0 failed, (\d+) left; ", re.M)
+
+
+def stop_mid_run(tmp_path: Path, name: str, args: list[str], env: dict | None = None, timeout_s: float = 300.0):
+    """``tmgym-campaign run`` of the LONG spec in a subprocess, sent SIGTERM (as ``kill PID``) once its first
+    chunk file is there: (exit status, stderr, the last run-log record, chunk files written)."""
+    spec_path = tmp_path / f"{name}.yaml"
+    spec_path.write_text(yaml.safe_dump(tiny(tmp_path, name=name, **LONG)))
+    root, err_path = tmp_path / name, tmp_path / f"{name}.err"
+    with open(err_path, "w") as err:
+        proc = subprocess.Popen([sys.executable, "-m", "agents.campaign.cli", "run", str(spec_path), "--no-progress",
+                                 *args], cwd=REPO, env=env, stdout=subprocess.DEVNULL, stderr=err,
+                                start_new_session=True)
+    try:
+        deadline = time.monotonic() + timeout_s
+        while not storage.chunk_files(root) and proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.002)
+        assert proc.poll() is None, f"the run ended before the stop:\n{err_path.read_text()}"
+        assert storage.chunk_files(root), f"no chunk written in {timeout_s:.0f} s:\n{err_path.read_text()}"
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=120)
+    finally:
+        if proc.poll() is None:  # it did not stop: end it and everything it started, then fail below
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    text = err_path.read_text()
+    assert (root / storage.RUN_LOG).is_file(), f"the driver died without its run log (exit {proc.returncode}):\n{text}"
     last = yaml.safe_load((root / storage.RUN_LOG).read_text().splitlines()[-1])
-    assert last["interrupted"] is True and last["written"] == len(storage.chunk_files(root)) < LONG_CHUNKS
     assert not list(root.glob("policy=*/site=*/.tmp-*"))
+    return proc.returncode, text, last, len(storage.chunk_files(root))
+
+
+@pytest.mark.parametrize("backend", ["serial", "process-pool", "ray-own-instance", "ray-address"])
+def test_sigterm_stops_cleanly_and_says_so(tmp_path, backend, request):
+    """SIGTERM stops every backend cleanly: exit 130, the summary line, the resume hint, the run log, no traceback
+    (issue #17: under --address Ray's own SIGTERM handler killed the driver with a trace and no summary). With a
+    Ray cluster running on the machine, a run without --address starts its own instance with the --workers it
+    was given (Ray refused num_cpus) and says that cluster is there and how to use it, instead of joining it."""
+    head = request.getfixturevalue("ray_head") if backend.startswith("ray") else None
+    args = {"serial": ["--serial"], "process-pool": ["--local", "--workers", "2"],
+            "ray-own-instance": ["--workers", "1"], "ray-address": ["--address", head.address if head else ""]}[backend]
+    code, err, last, written = stop_mid_run(tmp_path, "term", args, env=head.env if head else None)
+    assert code == 130, err
+    assert "interrupted: rerun the same command to resume" in err and "Traceback" not in err, err
+    m = SUMMARY_LINE.search(err)
+    assert m, err
+    assert int(m.group(1)) == written == last["written"] and 1 <= written < LONG_CHUNKS
+    assert int(m.group(2)) == LONG_CHUNKS - written
+    assert last["interrupted"] is True and last["failed"] == 0
+    if backend == "ray-address":
+        assert f"joined the Ray cluster at {head.address} (from --address): 2 CPUs" in err, err
+        assert last["ray"]["address"] == head.address and last["ray"]["joined"] is True
+    elif backend == "ray-own-instance":
+        assert f"a Ray cluster is running on this machine ({head.address})" in err, err
+        assert f"pass --address {head.address}" in err and "started a local Ray instance with 1 CPUs" in err, err
+        assert last["ray"]["joined"] is False and last["ray"]["cpus"] == 1
+        assert last["ray"]["address"] != head.address
+    else:
+        assert "ray" not in last
+
+
+@pytest.mark.parametrize("address, env_address, workers, init_kwargs, words", [
+    (None, None, None, {"address": "local", "num_cpus": None}, "does not join it"),
+    (None, None, 2, {"address": "local", "num_cpus": 2}, "own local Ray instance with 2 CPUs"),
+    ("10.0.0.2:6379", None, 2, {"address": "10.0.0.2:6379"}, "at most 2 chunks at a time (--workers)"),
+    (None, "10.0.0.3:6379", None, {"address": "10.0.0.3:6379"}, "joined the Ray cluster at 10.0.0.3:6379 (from "
+                                                                 "RAY_ADDRESS)"),
+])
+def test_how_a_run_connects_to_ray(monkeypatch, capsys, address, env_address, workers, init_kwargs, words):
+    """The connection decision on its own (ray.init replaced, a cluster reported running at 10.0.0.1:6379): without
+    an address a run starts its own instance with the --workers CPUs, an address (--address, else RAY_ADDRESS) is
+    joined with --workers as the cap on chunks at once, and each is said; a SIGTERM inside ray.init is a stop."""
+    ray = require("ray")
+    from agents.campaign import runner
+
+    calls = []
+    monkeypatch.setattr(ray, "is_initialized", lambda: False)
+    monkeypatch.setattr(ray, "init", lambda **kw: calls.append(kw))
+    monkeypatch.setattr(runner, "_cpus", lambda ray: 7)
+    monkeypatch.setattr(runner, "_gcs_address", lambda ray: "10.9.9.9:1")
+    monkeypatch.setattr(runner, "running_ray_cluster", lambda: "10.0.0.1:6379")
+    monkeypatch.delenv("RAY_ADDRESS", raising=False)
+    if env_address:
+        monkeypatch.setenv("RAY_ADDRESS", env_address)
+    info = runner._connect_ray(workers, address, None)
+    assert len(calls) == 1 and {k: calls[0].get(k) for k in init_kwargs} == init_kwargs
+    if init_kwargs["address"] != "local":
+        assert "num_cpus" not in calls[0]  # Ray refuses num_cpus when it joins a cluster
+    err = capsys.readouterr().err
+    assert words in err, err
+    joined = init_kwargs["address"] != "local"
+    assert info["joined"] is joined and info["max_in_flight"] == (workers if joined else None)
+    if not joined:
+        assert "pass --address 10.0.0.1:6379" in err and "started a local Ray instance with 7 CPUs" in err
+
+    def sigterm_while_connecting(**kw):
+        sys.exit(signal.SIGTERM)  # what Ray's own handler, installed by ray.init, does
+
+    monkeypatch.setattr(ray, "init", sigterm_while_connecting)
+    with pytest.raises(KeyboardInterrupt):
+        runner._connect_ray(workers, address, None)
 
 
 @pytest.mark.parametrize("library", ["swallows", "wraps"])
