@@ -65,9 +65,10 @@ def _our_ray_processes(temp_dir: Path) -> list[int]:
     return pids
 
 
-def stop_ray_head(head: RayHead, grace_s: float = 5.0) -> None:
-    """Stop the head's process group (SIGTERM, then SIGKILL after ``grace_s``), then any process still
-    running from its folder, by id; remove the folder. Never ``ray stop``, which stops every Ray on the host."""
+def stop_ray_head(head: RayHead, grace_s: float = 1.0) -> None:
+    """Stop the head's process group (SIGTERM, then SIGKILL after ``grace_s``: Ray would drain for 30 s), then
+    any process still running from its folder, by id; remove the folder. Never ``ray stop``, which stops every
+    Ray on the host."""
     try:
         os.killpg(head.process.pid, signal.SIGTERM)
         head.process.wait(grace_s)
