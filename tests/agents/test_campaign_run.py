@@ -77,6 +77,19 @@ def ray_2cpu(ray_head):
     ray.shutdown()
 
 
+def test_an_optional_package_is_required_under_ci(monkeypatch):
+    """Without CI a missing optional package (ray, polyhedral_gravity) skips its tests; under CI it fails them."""
+    import campaign_helpers
+
+    monkeypatch.setenv("CI", "true")
+    with pytest.raises(pytest.fail.Exception, match="CI is set"):
+        campaign_helpers.require("no_such_package_tmgym")
+    monkeypatch.delenv("CI")
+    with pytest.raises(pytest.skip.Exception):
+        campaign_helpers.require("no_such_package_tmgym")
+    assert campaign_helpers.require("yaml") is yaml
+
+
 @pytest.fixture(scope="module")
 def reference(tmp_path_factory):
     """The tiny campaign run serially in this process: the dataset everything else must reproduce."""
