@@ -282,6 +282,9 @@ def _connect_ray(workers: int | None, address: str | None, stopper: "_StopOnSign
     if ray.is_initialized():
         info = {"address": _gcs_address(ray), "joined": True, "started": False, "cpus": _cpus(ray),
                 "max_in_flight": workers}
+        if address and address != info["address"]:
+            raise ValueError(f"address {address!r}: this process is already connected to Ray at {info['address']}; "
+                             "leave address out to use that, or call ray.shutdown() first")
         say(f"using the Ray instance this process is already connected to ({info['address']}, {info['cpus']} "
             f"CPUs{f'; at most {workers} chunks at a time' if workers else ''})")
         return info
@@ -311,7 +314,8 @@ def _ray(ctx: CampaignContext, chunks: list[Chunk], retries: int, fn: ChunkFn, w
         info = _connect_ray(workers, address, stopper)
         if notes is not None:
             notes["ray"] = info
-        in_flight = 2 * info["cpus"] if info["max_in_flight"] is None else info["max_in_flight"]
+        cap = info["max_in_flight"]  # below the cluster's CPUs it bounds the chunks running, so none queue
+        in_flight = cap if cap is not None and cap < info["cpus"] else 2 * info["cpus"]
         remote = ray.remote(_ray_task).options(num_cpus=ctx.threads_per_worker, max_retries=retries,
                                                retry_exceptions=True)
         holder = [ray.put(ctx)]

@@ -198,7 +198,29 @@ def test_process_pool_gives_the_same_dataset(tmp_path, reference):
 def test_local_ray_with_two_workers_gives_the_same_dataset(tmp_path, reference, ray_2cpu):
     s = run_campaign(tiny(tmp_path), executor="ray", progress=False)
     assert s.written == 24 and not s.failures
+    assert s.ray["joined"] is True and s.ray["cpus"] == 2
     assert_same_dataset(reference, tmp_path / "tiny")
+
+
+def timed_chunk(log_dir, ctx, chunk):
+    """run_chunk, logging when it started and ended (one file per chunk, written by whichever worker ran it)."""
+    t0 = time.time()
+    table = run_chunk(ctx, chunk)
+    (Path(log_dir) / chunk.key.replace("/", "_")).write_text(f"{t0!r} {time.time()!r}")
+    return table
+
+
+def test_workers_caps_the_chunks_running_at_once_on_a_cluster(tmp_path, ray_2cpu):
+    """On a 2-CPU cluster, workers=1 runs one chunk at a time: no two chunks' run times overlap."""
+    logs = tmp_path / "logs"
+    logs.mkdir()
+    spec = tiny(tmp_path, policies=["analytic"], restitution=[0.1])  # 6 chunks
+    s = run_campaign(spec, executor="ray", workers=1, chunk_fn=functools.partial(timed_chunk, str(logs)),
+                     progress=False)
+    assert s.written == 6 and s.ray["max_in_flight"] == 1
+    spans = sorted(tuple(map(float, f.read_text().split())) for f in logs.iterdir())
+    assert len(spans) == 6
+    assert all(end <= start for (_, end), (start, _) in zip(spans, spans[1:])), spans
 
 
 def test_resume_after_a_kill_gives_the_same_dataset(tmp_path):
