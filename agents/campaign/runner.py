@@ -236,6 +236,10 @@ def _gcs_address(ray) -> str | None:
         return None
 
 
+def _n_cpus(n: int) -> str:
+    return f"{n} CPU" if n == 1 else f"{n} CPUs"
+
+
 def _cpus(ray) -> int:
     return max(1, int(ray.cluster_resources().get("CPU", 1)))
 
@@ -263,7 +267,7 @@ def _ray_init(address: str | None, workers: int | None) -> None:
         other = running_ray_cluster()
         if other:
             say(f"a Ray cluster is running on this machine ({other}); this run does not join it but starts its "
-                f"own local Ray instance{f' with {workers} CPUs' if workers else ''}. To run on that cluster "
+                f"own local Ray instance{f' with {_n_cpus(workers)}' if workers else ''}. To run on that cluster "
                 f"instead, pass --address {other}")
         ray.init(address="local", num_cpus=workers, include_dashboard=False, log_to_driver=False)
     except SystemExit as exc:
@@ -285,8 +289,8 @@ def _connect_ray(workers: int | None, address: str | None, stopper: "_StopOnSign
         if address and address != info["address"]:
             raise ValueError(f"address {address!r}: this process is already connected to Ray at {info['address']}; "
                              "leave address out to use that, or call ray.shutdown() first")
-        say(f"using the Ray instance this process is already connected to ({info['address']}, {info['cpus']} "
-            f"CPUs{f'; at most {workers} chunks at a time' if workers else ''})")
+        say(f"using the Ray instance this process is already connected to ({info['address']}, "
+            f"{_n_cpus(info['cpus'])}{f'; at most {workers} chunks at a time' if workers else ''})")
         return info
     address, source = _ray_address(address)
     try:
@@ -297,10 +301,10 @@ def _connect_ray(workers: int | None, address: str | None, stopper: "_StopOnSign
     info = {"address": _gcs_address(ray), "joined": bool(address), "started": not address, "cpus": _cpus(ray),
             "max_in_flight": workers if address else None}
     if address:
-        say(f"joined the Ray cluster at {address} (from {source}): {info['cpus']} CPUs"
+        say(f"joined the Ray cluster at {address} (from {source}): {_n_cpus(info['cpus'])}"
             + (f"; at most {workers} chunks at a time (--workers)" if workers else ""))
     else:
-        say(f"started a local Ray instance with {info['cpus']} CPUs ({info['address']}); it stops with the run")
+        say(f"started a local Ray instance with {_n_cpus(info['cpus'])} ({info['address']}); it stops with the run")
     return info
 
 
@@ -422,7 +426,9 @@ def run_campaign(spec: "CampaignSpec | str | Path", *, executor: str = "ray", ad
                  max_chunks: int | None = None, context: CampaignContext | None = None) -> RunSummary:
     """Run (or resume) a campaign; see the module docstring.
 
-    ``workers``: processes (``local``) or CPUs of the local Ray instance (default: all cores).
+    ``workers``: processes (``local``), CPUs of the Ray instance a run starts (default: all cores), or on a
+    cluster it joins (``address``, ``RAY_ADDRESS``, a Ray connection this process already has) the most chunks
+    running at once.
     ``threads_per_worker``: simulator threads per chunk (and CPUs per Ray task). ``chunk_fn``: the
     work of one chunk (tests inject failures with it). ``max_chunks``: stop after this many new
     chunks (a partial run; rerun to go on). ``context``: a :func:`build_context` of the same spec to

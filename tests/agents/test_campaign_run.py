@@ -303,7 +303,7 @@ def test_sigterm_stops_cleanly_and_says_so(tmp_path, backend, request):
         assert last["ray"]["address"] == head.address and last["ray"]["joined"] is True
     elif backend == "ray-own-instance":
         assert f"a Ray cluster is running on this machine ({head.address})" in err, err
-        assert f"pass --address {head.address}" in err and "started a local Ray instance with 1 CPUs" in err, err
+        assert f"pass --address {head.address}" in err and "started a local Ray instance with 1 CPU (" in err, err
         assert last["ray"]["joined"] is False and last["ray"]["cpus"] == 1
         assert last["ray"]["address"] != head.address
     else:
