@@ -198,7 +198,7 @@ def main() -> None:
 
     load0 = os.getloadavg()
     t = time.perf_counter()
-    ray.init(num_cpus=args.workers, include_dashboard=False, log_to_driver=False)
+    ray.init(address="local", num_cpus=args.workers, include_dashboard=False, log_to_driver=False)
     ray_start = time.perf_counter() - t
     results = {"machine": f"{platform.machine()}, {os.cpu_count()} CPUs, Python {platform.python_version()}",
                "ray_version": ray.__version__, "ray_start_s": ray_start, "workers": args.workers, "bodies": []}

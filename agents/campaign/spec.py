@@ -5,6 +5,12 @@ command line (``--output-dir`` overrides ``output_dir``). Everything that can be
 checked here, before anything runs: an unknown policy, a shape file that is not there, a
 negative or zero count, an unknown environment key all raise :class:`SpecError` naming the key
 and the allowed values.
+
+Paths: a relative ``output_dir`` or ``report_dir`` (and the defaults ``results/campaigns/<name>`` and
+``reports/campaigns/<name>``) is relative to the current working directory of the process that runs or
+reports, never to where the package is installed; absolute paths are used as given. Input paths (the
+spec itself, shape files, PPO models) are looked up in the working directory first, then in the project
+root, so the shipped ``configs/`` and ``../shared`` paths work from anywhere.
 """
 
 from __future__ import annotations
@@ -16,10 +22,10 @@ from functools import cached_property
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from tmgym.envs.config import PROJECT_ROOT, check_site_list, resolve_path
+from tmgym.envs.config import check_site_list, resolve_path
+from tmgym.config_types import Integer, Real
 from tmgym.yaml_io import read_yaml
 
 #: Policies every campaign knows by name (see agents.policies.make_policy); anything else is a model path.
@@ -67,9 +73,8 @@ def body_spec_dict(body: "str | dict[str, Any]") -> tuple[dict[str, Any], Path |
     if path.suffix.lower() not in (".yaml", ".yml") or not path.is_file():
         raise ValueError(f"body {body!r} is not a body: give nominal, embedded_irregular, one of "
                          f"{known_body_configs()} (configs/bodies), a body YAML path or a spec mapping")
-    with open(path) as fh:
-        data = yaml.safe_load(fh)
-    if isinstance(data, dict) and "body" in data and "kind" not in data:
+    data = read_yaml(path, mapping=True, what="body-spec keys")
+    if "body" in data and "kind" not in data:
         data = data["body"]
     return data, path.resolve().parent
 
@@ -88,22 +93,22 @@ class LatticeSites(_Strict):
     """A Fibonacci lattice of ``n_sites`` directions over the whole surface (site id = lattice index)."""
 
     kind: Literal["lattice"] = "lattice"
-    n_sites: int = Field(ge=1, le=1_000_000)
+    n_sites: Integer = Field(ge=1, le=1_000_000)
 
 
 class GridSites(_Strict):
     """A latitude/longitude grid of cell centres, ``n_lat`` x ``n_lon`` (site id = row-major index)."""
 
     kind: Literal["grid"] = "grid"
-    n_lat: int = Field(ge=1, le=10_000)
-    n_lon: int = Field(ge=1, le=10_000)
+    n_lat: Integer = Field(ge=1, le=10_000)
+    n_lon: Integer = Field(ge=1, le=10_000)
 
 
 class ListSites(_Strict):
     """An explicit list of [lat_deg, lon_deg] sites (site id = position in the list)."""
 
     kind: Literal["list"] = "list"
-    sites: list[tuple[float, float]] = Field(min_length=1)
+    sites: list[tuple[Real, Real]] = Field(min_length=1)
 
     @field_validator("sites")
     @classmethod
@@ -184,15 +189,17 @@ class CampaignSpec(_Strict):
     env: dict[str, Any] = Field(default_factory=dict, description="overrides of environment keys (noise, ...)")
     sites: SiteSpec
     policies: list[PolicySpec] = Field(min_length=1)
-    restitution: list[float] = Field(min_length=1)
-    releases_per_site: int = Field(ge=1, le=100_000_000, description="Monte Carlo releases per site, policy, e")
-    chunk_size: int = Field(ge=1, le=1_000_000, description="releases per chunk (one simulator batch)")
+    restitution: list[Real] = Field(min_length=1)
+    releases_per_site: Integer = Field(ge=1, le=100_000_000, description="Monte Carlo releases per site, policy, e")
+    chunk_size: Integer = Field(ge=1, le=1_000_000, description="releases per chunk (one simulator batch)")
     oracle: dict[str, Any] = Field(default_factory=dict, description="budget of the oracle's per-site search "
                                    "(agents.policies.OracleSettings keys: samples, population, iterations, ...)")
-    seed: int = Field(0, ge=0, lt=2**63)
-    retries: int = Field(2, ge=0, le=100, description="extra attempts of a chunk that raises")
-    output_dir: str | None = Field(None, description="dataset folder (default results/campaigns/<name>)")
-    report_dir: str | None = Field(None, description="report folder (default reports/campaigns/<name>)")
+    seed: Integer = Field(0, ge=0, lt=2**63)
+    retries: Integer = Field(2, ge=0, le=100, description="extra attempts of a chunk that raises")
+    output_dir: str | None = Field(None, description="dataset folder (default results/campaigns/<name>); "
+                                   "relative to the working directory")
+    report_dir: str | None = Field(None, description="report folder (default reports/campaigns/<name>); "
+                                   "relative to the working directory")
 
     @field_validator("name")
     @classmethod
@@ -325,10 +332,12 @@ class CampaignSpec(_Strict):
 
     @property
     def output_path(self) -> Path:
+        """The dataset folder: ``output_dir`` (default results/campaigns/<name>) from the working directory."""
         return resolve_out(self.output_dir or f"results/campaigns/{self.name}")
 
     @property
     def report_path(self) -> Path:
+        """The report folder: ``report_dir`` (default reports/campaigns/<name>) from the working directory."""
         return resolve_out(self.report_dir or f"reports/campaigns/{self.name}")
 
     def policy(self, name: str) -> PolicySpec:
@@ -358,9 +367,10 @@ def restitution_key(e: float) -> int:
 
 
 def resolve_out(path: str | Path) -> Path:
-    """An output folder: absolute as given, else relative to the project root."""
+    """An output folder as an absolute path: as given if absolute, else from the current working directory
+    (where the user ran the command, not where the package is installed)."""
     p = Path(path).expanduser()
-    return p if p.is_absolute() else PROJECT_ROOT / p
+    return p if p.is_absolute() else Path.cwd() / p
 
 
 def _error_text(exc: ValidationError) -> str:

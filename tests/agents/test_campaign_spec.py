@@ -56,6 +56,11 @@ def test_shipped_configs_load():
     ({"body": "no_such_body"}, "body", "is not a body"),
     ({"body": {"kind": "ellipsoid", "semi_axes": [1, 2]}}, "body", "semi_axes"),
     ({"colour": "red"}, "colour", "Extra inputs are not permitted"),
+    ({"seed": True}, "seed", "bool"),
+    ({"releases_per_site": True}, "releases_per_site", "bool"),
+    ({"chunk_size": 2.5}, "chunk_size", "2.5"),
+    ({"restitution": [0.1, True]}, "restitution", "bool"),
+    ({"sites": {"kind": "list", "sites": [[True, 0]]}}, "sites", "bool"),
 ])
 def test_bad_specs_are_refused_naming_the_key(tmp_path, change, key, words):
     with pytest.raises(SpecError) as info:
@@ -131,3 +136,23 @@ def test_result_hash_tracks_what_decides_results(tmp_path):
     assert load_spec(base(tmp_path, retries=7, output_dir=str(tmp_path / "elsewhere"))).result_hash == h
     assert load_spec(base(tmp_path, seed=4)).result_hash != h
     assert load_spec(base(tmp_path, env={"noise": "none"})).result_hash != h
+
+
+def test_relative_output_paths_resolve_against_the_working_directory(tmp_path, monkeypatch):
+    """Issue #17: relative output_dir / report_dir (and their defaults) went to the package's install folder."""
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    rel = load_spec(base(tmp_path, output_dir="data/ds", report_dir="rep"))
+    assert rel.output_path == work / "data" / "ds" and rel.report_path == work / "rep"
+    default = load_spec(base(tmp_path, output_dir=None))
+    assert default.output_path == work / "results" / "campaigns" / "t"
+    assert default.report_path == work / "reports" / "campaigns" / "t"
+    absolute = load_spec(base(tmp_path, output_dir=str(tmp_path / "abs"), report_dir=str(tmp_path / "r")))
+    assert absolute.output_path == tmp_path / "abs" and absolute.report_path == tmp_path / "r"
+    # the shipped spec names relative folders: from elsewhere they land there, not in the checkout
+    shipped = load_spec(REPO / "configs/campaigns/nominal_small.yaml")
+    assert shipped.output_path == work / "results" / "campaigns" / "nominal_small"
+    assert shipped.report_path == work / "reports" / "campaigns" / "nominal_small"
+    monkeypatch.chdir(tmp_path)  # resolved when used, from the working directory of that moment
+    assert rel.output_path == tmp_path / "data" / "ds"
