@@ -265,6 +265,11 @@ def _finite(x) -> bool:
     return bool(np.all(np.isfinite(x)))
 
 
+def rule_of(violation: str) -> str:
+    """The rule a violation message names (its text before the first colon)."""
+    return violation.split(":", 1)[0]
+
+
 def _apex(body: Body, point: np.ndarray, normal: np.ndarray, v_out: np.ndarray) -> tuple[float, float]:
     """(g_n, expected rebound apex (m)) after an impact; apex inf where g_n <= 0 (no return)."""
     gn = float(-normal @ body.effective_gravity(point))
@@ -272,120 +277,128 @@ def _apex(body: Body, point: np.ndarray, normal: np.ndarray, v_out: np.ndarray) 
     return gn, (vn * vn / (2.0 * gn) if gn > 0.0 else math.inf)
 
 
-def _impact_law(imp, e: float, mu: float) -> list[str]:
-    """Eq. (4) with the Coulomb impulse at one recorded impact."""
-    out = []
-    n, v_in, v_out = imp.normal, imp.velocity_in, imp.velocity_out
-    speed = float(np.linalg.norm(v_in))
-    scale = REL * speed + 1e-300
-    if np.linalg.norm(v_out) > speed * (1.0 + 1e-12) + 1e-300:
-        out.append(f"impact at t={imp.time!r}: |v_out| {np.linalg.norm(v_out)!r} > |v_in| {speed!r}")
-    vn_in = float(n @ v_in)
-    vt_in = v_in - vn_in * n
-    vt_out = v_out - (n @ v_out) * n
-    if vn_in < 0.0:
-        if abs(n @ v_out + e * vn_in) > scale:
-            out.append(f"impact at t={imp.time!r}: n.v_out {n @ v_out!r} != -e n.v_in {-e * vn_in!r}")
-        want = max(np.linalg.norm(vt_in) - mu * (1.0 + e) * -vn_in, 0.0)
-        if abs(np.linalg.norm(vt_out) - want) > scale:
-            out.append(f"impact at t={imp.time!r}: |v_t,out| {np.linalg.norm(vt_out)!r} != Coulomb {want!r}")
-    elif np.linalg.norm(v_out - v_in) > scale:
-        out.append(f"grazing exit at t={imp.time!r} changed the velocity: {v_in} -> {v_out}")
-    return out
+def _tail(body: Body, imp, e: float) -> float:
+    """Duration (s) of the geometric series of hops after an impact, 2 n.v' / (g_n (1 - e))."""
+    gn = float(-imp.normal @ body.effective_gravity(imp.point))
+    return 2.0 * float(imp.normal @ imp.velocity_out) / (gn * (1.0 - e))
 
 
-def _at_rest_by_static_friction(body: Body, oracle: SurfaceOracle, point: np.ndarray,
-                                mu: float) -> tuple[float, float]:
-    """(|tangential effective gravity|, mu x normal load) at a rest point (m/s^2)."""
-    n = oracle.normal(point)[0]
-    a = body.effective_gravity(point)
-    an = float(a @ n)
-    return float(np.linalg.norm(a - an * n)), mu * max(-an, 0.0)
+def violations(body: Body, oracle: SurfaceOracle, opts: Options, r, escape_radius: float | None = None) -> list[str]:
+    """Every documented rule that result ``r`` (a SimulationResult) of a release with ``opts`` breaks.
 
-
-def violations(body: Body, oracle: SurfaceOracle, position, velocity, opts: Options, r,
-               escape_radius: float | None = None) -> list[str]:
-    """Every documented rule that result ``r`` (a SimulationResult) of this release breaks, as text."""
-    bad: list[str] = []
-    e, mu, tol = opts.restitution, opts.friction, opts.impact_tolerance
-    esc = 10.0 * body.bounding_radius if escape_radius is None else escape_radius
-    t_max = float(np.nextafter(opts.max_time, math.inf))
-    if r.status not in DOCUMENTED_STATUSES:
-        return [f"status {r.status!r} is not one of {sorted(DOCUMENTED_STATUSES)}"]
-    for name in ("final_position", "final_velocity", "final_time", "sliding_time", "sliding_distance"):
-        if not _finite(getattr(r, name)):
-            bad.append(f"{name} is not finite: {getattr(r, name)!r}")
-    if math.isfinite(r.settling_time) != r.settled:
-        bad.append(f"settling_time {r.settling_time!r} with status {r.status!r} (finite iff settled)")
-    has_impact = r.n_impacts > 0
-    if _finite(r.first_impact) != has_impact or math.isfinite(r.first_impact_time) != has_impact:
-        bad.append(f"first impact {r.first_impact} at {r.first_impact_time!r} with n_impacts={r.n_impacts}")
-    if not r.final_time <= t_max:
-        bad.append(f"final_time {r.final_time!r} > max_time {opts.max_time!r}")
-    if r.settled and not r.settling_time <= t_max:
-        bad.append(f"settling_time {r.settling_time!r} > max_time {opts.max_time!r}")
-    max_steps = opts.cap("max_steps", 200_000)
-    max_impacts = opts.cap("max_impacts", 1 << 62)
-    if r.n_steps > max_steps:
-        bad.append(f"n_steps {r.n_steps} > max_steps {max_steps}")
-    if r.n_impacts > max_impacts:
-        bad.append(f"n_impacts {r.n_impacts} > max_impacts {max_impacts}")
-    if r.status == "timeout" and r.final_time < opts.max_time * (1.0 - 1e-12):
-        if HAS_BUDGET_STATUS or r.n_steps < max_steps:  # the old engine's step budget ends in "timeout" too
-            bad.append(f"timeout at final_time {r.final_time!r} < max_time {opts.max_time!r} "
-                       f"(n_steps {r.n_steps} of {max_steps})")
-    if r.status == "budget" and not (r.n_steps >= max_steps or r.n_impacts >= max_impacts or r.sliding_time > 0.0):
-        bad.append(f"budget with n_steps {r.n_steps}, n_impacts {r.n_impacts} and no slide: no budget was spent")
-    if r.status == "escaped":
-        rr = float(np.linalg.norm(r.final_position))
-        w = body.omega
-        p, v = r.final_position, r.final_velocity
-        vi = v + w * np.array([-p[1], p[0], 0.0])
-        energy = 0.5 * float(vi @ vi) - body.gm / rr
-        if not (rr > esc and energy > 0.0):
-            bad.append(f"escaped at r={rr!r} m (escape_radius {esc!r}) with two-body energy {energy!r}")
+    Each message starts with the rule's name and a colon (:func:`rule_of`).
+    """
+    bad = _field_rules(body, opts, r, escape_radius)
     if bad:
         return bad  # the rest reads fields that must be finite
-    if oracle.inside(r.final_position, tol)[0]:
-        bad.append(f"final position {r.final_position} is inside the body")
-    bad += _impact_rules(body, oracle, opts, r)
-    if r.settled:
-        bad += _settling_rules(body, oracle, opts, r)
-    else:
-        bad += _unsettled_rules(body, opts, r)
-    if not r.settled and mu == 0.0 and (r.sliding_time != 0.0 or r.sliding_distance != 0.0):
-        bad.append(f"no friction but sliding_time {r.sliding_time!r}, sliding_distance {r.sliding_distance!r}")
+    if oracle.inside(r.final_position, opts.impact_tolerance)[0]:
+        bad.append(f"inside-body: final position {r.final_position.tolist()} ({r.status})")
+    bad += _impact_rules(oracle, opts, r)
+    bad += _settling_rules(body, oracle, opts, r) if r.settled else _unsettled_rules(body, opts, r)
     return bad
 
 
-def _impact_rules(body: Body, oracle: SurfaceOracle, opts: Options, r) -> list[str]:
+def _field_rules(body: Body, opts: Options, r, escape_radius: float | None) -> list[str]:
+    """Status, finiteness, time limits, budgets and the escape rule."""
+    if r.status not in DOCUMENTED_STATUSES:
+        return [f"status: {r.status!r} is not one of {sorted(DOCUMENTED_STATUSES)}"]
     bad: list[str] = []
+    for name in ("final_position", "final_velocity", "final_time", "sliding_time", "sliding_distance"):
+        if not _finite(getattr(r, name)):
+            bad.append(f"not-finite: {name} = {getattr(r, name)!r} ({r.status})")
+    if math.isfinite(r.settling_time) != r.settled:
+        bad.append(f"settling-time-iff-settled: settling_time {r.settling_time!r} with status {r.status!r}")
+    has_impact = r.n_impacts > 0
+    if _finite(r.first_impact) != has_impact or math.isfinite(r.first_impact_time) != has_impact:
+        bad.append(f"first-impact-iff-impacts: first impact {r.first_impact.tolist()} at {r.first_impact_time!r} "
+                   f"with n_impacts={r.n_impacts}")
+    t_max = float(np.nextafter(opts.max_time, math.inf))
+    if r.settled and not r.settling_time <= t_max:
+        bad.append(f"settling-after-max-time: settling_time {r.settling_time!r} > max_time {opts.max_time!r}")
+    elif not r.final_time <= t_max:
+        bad.append(f"final-time-after-max-time: final_time {r.final_time!r} > max_time {opts.max_time!r} "
+                   f"({r.status})")
+    max_steps = opts.cap("max_steps", 200_000)
+    max_impacts = opts.cap("max_impacts", 1 << 62)
+    if r.n_steps > max_steps:
+        bad.append(f"steps-over-budget: n_steps {r.n_steps} > max_steps {max_steps}")
+    if r.n_impacts > max_impacts:
+        bad.append(f"impacts-over-budget: n_impacts {r.n_impacts} > max_impacts {max_impacts}")
+    if r.status == "timeout" and r.final_time < opts.max_time * (1.0 - 1e-12):
+        if HAS_BUDGET_STATUS or r.n_steps < max_steps:  # the old engine ends a spent step budget "timeout" too
+            bad.append(f"timeout-before-max-time: final_time {r.final_time!r} < max_time {opts.max_time!r} "
+                       f"after {r.n_steps} of {max_steps} steps")
+    if r.status == "budget" and not (r.n_steps >= max_steps or r.n_impacts >= max_impacts or r.sliding_time > 0.0):
+        bad.append(f"budget-not-spent: {r.n_steps} of {max_steps} steps, {r.n_impacts} of {max_impacts} impacts, "
+                   f"no slide")
+    if r.status == "escaped" and _finite(r.final_position) and _finite(r.final_velocity):
+        p, v = r.final_position, r.final_velocity
+        dist = float(np.linalg.norm(p))
+        v_inertial = v + body.omega * np.array([-p[1], p[0], 0.0])
+        energy = 0.5 * float(v_inertial @ v_inertial) - body.gm / dist
+        esc = 10.0 * body.bounding_radius if escape_radius is None else escape_radius
+        if not (dist > esc and energy > 0.0):
+            bad.append(f"escape-rule: escaped at r={dist!r} m (escape_radius {esc!r} m) with two-body energy "
+                       f"{energy!r} m^2/s^2")
+    if opts.friction == 0.0 and (r.sliding_time != 0.0 or r.sliding_distance != 0.0):
+        bad.append(f"slide-without-friction: sliding_time {r.sliding_time!r}, sliding_distance {r.sliding_distance!r}")
+    return bad
+
+
+def _impact_rules(oracle: SurfaceOracle, opts: Options, r) -> list[str]:
+    """Every recorded impact: on the surface, in time order, and eq. (4) with the Coulomb impulse."""
     table = r.impact_table
     if len(table) != min(r.n_impacts, opts.record):
-        return [f"{len(table)} impacts recorded of {r.n_impacts} with max_recorded_impacts={opts.record}"]
+        return [f"impacts-recorded: {len(table)} of {r.n_impacts} with max_recorded_impacts={opts.record}"]
     if len(table) == 0:
-        return bad
+        return []
     if not _finite(table):
-        return [f"a recorded impact is not finite: {table[~np.all(np.isfinite(table), axis=1)][0]}"]
+        return [f"impact-not-finite: {table[~np.all(np.isfinite(table), axis=1)][0].tolist()}"]
+    bad: list[str] = []
     times = table[:, 0]
     if times[0] < 0.0 or np.any(np.diff(times) < 0.0) or times[-1] > float(np.nextafter(opts.max_time, math.inf)):
-        bad.append(f"impact times out of order or outside [0, max_time]: {times[:3]} ... {times[-3:]}")
+        bad.append(f"impact-times: out of order or outside [0, max_time]: {times[:3]} ... {times[-3:]}")
     if not (np.array_equal(table[0, 1:4], r.first_impact) and table[0, 0] == r.first_impact_time):
-        bad.append(f"first_impact {r.first_impact} at {r.first_impact_time!r} is not impact 0 {table[0, :4]}")
+        bad.append(f"first-impact-mismatch: {r.first_impact.tolist()} at {r.first_impact_time!r} is not impact 0 "
+                   f"{table[0, :4].tolist()}")
     dist = oracle.distance(table[:, 1:4])
-    worst = int(np.argmax(dist))
-    if dist[worst] > opts.impact_tolerance:
-        bad.append(f"impact {worst} of {len(table)} at t={times[worst]!r} lies {dist[worst]:.3g} m from the surface "
-                   f"(impact_tolerance {opts.impact_tolerance:g} m)")
+    k = int(np.argmax(dist))
+    if dist[k] > opts.impact_tolerance:
+        bad.append(f"impact-off-surface: impact {k} of {r.n_impacts} (t={times[k]!r} s) lies {dist[k]:.3g} m from "
+                   f"the surface (impact_tolerance {opts.impact_tolerance:g} m)")
     if oracle.mesh is None:  # a facet normal is ambiguous at an edge; an ellipsoid's normal is not
-        turn = np.abs(np.sum(oracle.normal(table[:, 1:4]) * table[:, 10:13], axis=1) - 1.0)
-        if turn.max() > REL:
-            k = int(np.argmax(turn))
-            bad.append(f"impact {k}: normal {table[k, 10:13]} is not the surface normal (1 - cos = {turn[k]:.3g})")
-    for imp in r.impacts:
-        bad += _impact_law(imp, opts.restitution, opts.friction)
-        if len(bad) > 5:
-            break
+        turn = 1.0 - np.sum(oracle.normal(table[:, 1:4]) * table[:, 10:13], axis=1)
+        k = int(np.argmax(np.abs(turn)))
+        if abs(turn[k]) > REL:
+            bad.append(f"impact-normal: impact {k}'s normal {table[k, 10:13].tolist()} is off the surface normal "
+                       f"(1 - cos = {turn[k]:.3g})")
+    for k, imp in enumerate(r.impacts):
+        found = _impact_law(imp, opts.restitution, opts.friction)
+        if found:
+            return bad + [f"{msg} (impact {k} of {r.n_impacts})" for msg in found]
+    return bad
+
+
+def _impact_law(imp, e: float, mu: float) -> list[str]:
+    """Eq. (4) with the Coulomb impulse at one recorded impact (rounding slack REL of the impact speed)."""
+    bad = []
+    n, v_in, v_out = imp.normal, imp.velocity_in, imp.velocity_out
+    speed = float(np.linalg.norm(v_in))
+    slack = REL * speed + 1e-300
+    if np.linalg.norm(v_out) > speed * (1.0 + 1e-12) + 1e-300:
+        bad.append(f"energy-gain: |v_out| {np.linalg.norm(v_out)!r} > |v_in| {speed!r} m/s")
+    vn_in = float(n @ v_in)
+    vt_in = float(np.linalg.norm(v_in - vn_in * n))
+    vt_out = float(np.linalg.norm(v_out - (n @ v_out) * n))
+    if vn_in < 0.0:
+        if abs(n @ v_out + e * vn_in) > slack:
+            bad.append(f"restitution-law: n.v_out {n @ v_out!r} != -e n.v_in {-e * vn_in!r} m/s")
+        want = max(vt_in - mu * (1.0 + e) * -vn_in, 0.0)
+        if abs(vt_out - want) > slack:
+            bad.append(f"coulomb-law: |v_t,out| {vt_out!r} != max(|v_t,in| - mu (1+e) |v_n,in|, 0) = {want!r} m/s")
+    elif np.linalg.norm(v_out - v_in) > slack:
+        bad.append(f"grazing-exit: a crossing with n.v_in = {vn_in!r} >= 0 changed the velocity {v_in.tolist()} -> "
+                   f"{v_out.tolist()}")
     return bad
 
 
@@ -398,68 +411,66 @@ def _first_trapping_impact(body: Body, opts: Options, imps) -> int | None:
 
 
 def _settling_rules(body: Body, oracle: SurfaceOracle, opts: Options, r) -> list[str]:
-    """A settled release settled by the rule, when and where the rule says."""
-    bad: list[str] = []
+    """A settled release settled by the rule, when and where the rule says, and (friction) at rest."""
     if r.n_impacts == 0:
-        return ["settled without an impact"]
+        return ["settled-without-impact: status settled with no impact"]
+    bad: list[str] = []
     imps = r.impacts
     complete = len(imps) == r.n_impacts  # else the last impact is not in the table: check what does not need it
     k = _first_trapping_impact(body, opts, imps)
     if k is not None and (k < len(imps) - 1 or not complete):
-        bad.append(f"impact {k} of {r.n_impacts} already met the settling rule but the marker flew on")
+        bad.append(f"settled-late: impact {k} of {r.n_impacts} already met the settling rule, the marker flew on")
     if complete:
         bad += _last_impact_rules(body, opts, r, imps[-1])
     if opts.friction == 0.0:
         return bad
     if r.final_tangential_speed != 0.0:
-        bad.append(f"settled with friction {opts.friction!r} but {r.final_tangential_speed!r} m/s left after a "
-                   f"{r.sliding_time:.6g} s, {r.sliding_distance:.6g} m slide")
+        bad.append(f"slide-not-at-rest: settled with friction {opts.friction!r} but {r.final_tangential_speed!r} m/s "
+                   f"left after a {r.sliding_time:.6g} s, {r.sliding_distance:.6g} m slide")
     d = float(oracle.distance(r.final_position)[0])
     if d > opts.impact_tolerance:
-        bad.append(f"rest point after the slide lies {d:.3g} m from the surface (impact_tolerance "
-                   f"{opts.impact_tolerance:g} m)")
-    at, hold = _at_rest_by_static_friction(body, oracle, r.final_position, opts.friction)
-    if not at <= hold * (1.0 + REL):
-        bad.append(f"at rest where static friction cannot hold: |a_t| {at:.6g} > mu N {hold:.6g} m/s^2")
+        bad.append(f"rest-off-surface: the rest point after the slide lies {d:.3g} m from the surface "
+                   f"(impact_tolerance {opts.impact_tolerance:g} m)")
+    n = oracle.normal(r.final_position)[0]
+    a = body.effective_gravity(r.final_position)
+    an = float(a @ n)
+    tangential, hold = float(np.linalg.norm(a - an * n)), opts.friction * max(-an, 0.0)
+    if not tangential <= hold * (1.0 + REL):
+        bad.append(f"static-friction: at rest where |a_t| {tangential:.6g} > mu N {hold:.6g} m/s^2")
     return bad
-
-
-def _unsettled_rules(body: Body, opts: Options, r) -> list[str]:
-    """A release that did not settle met the settling rule at no impact, except at its last when the settling
-    time or the slide would pass max_time or a budget ran out."""
-    imps = r.impacts
-    k = _first_trapping_impact(body, opts, imps)
-    if k is None:
-        return []
-    last = k == r.n_impacts - 1
-    if last and r.status == "budget":
-        return []
-    if last and r.status == "timeout" and HAS_BUDGET_STATUS:
-        gn = float(-imps[k].normal @ body.effective_gravity(imps[k].point))
-        tail = 2.0 * float(imps[k].normal @ imps[k].velocity_out) / (gn * (1.0 - opts.restitution))
-        if opts.friction > 0.0 or imps[k].time + tail > opts.max_time * (1.0 - REL):
-            return []
-    return [f"impact {k} of {r.n_impacts} met the settling rule but the release ended {r.status!r}"]
 
 
 def _last_impact_rules(body: Body, opts: Options, r, last) -> list[str]:
     """The settling rule at the impact the marker settled at, the settling time, and (no friction) the rest point."""
-    bad: list[str] = []
-    e = opts.restitution
     gn, apex = _apex(body, last.point, last.normal, last.velocity_out)
     if not apex < opts.scale_height * (1.0 + REL):
-        bad.append(f"settled after an impact whose rebound apex is {apex:.6g} m >= scale_height {opts.scale_height:g} m"
-                   f" (g_n {gn:.6g} m/s^2)")
-        return bad
-    tail = 2.0 * float(last.normal @ last.velocity_out) / (gn * (1.0 - e))
+        return [f"settled-above-scale-height: the last rebound's apex is {apex:.6g} m >= scale_height "
+                f"{opts.scale_height:g} m (g_n {gn:.6g} m/s^2)"]
+    bad: list[str] = []
+    tail = _tail(body, last, opts.restitution)
     want = last.time + tail + r.sliding_time
     if abs(r.settling_time - want) > REL * max(abs(want), 1.0):
-        bad.append(f"settling_time {r.settling_time!r} != last impact {last.time!r} + tail {tail!r} + slide "
-                   f"{r.sliding_time!r}")
+        bad.append(f"settling-time-formula: settling_time {r.settling_time!r} != last impact {last.time!r} + tail "
+                   f"{tail!r} + slide {r.sliding_time!r} s")
     if opts.friction == 0.0:
         if not np.array_equal(r.final_position, last.point):
-            bad.append(f"rest point {r.final_position} is not the last impact point {last.point} (no friction)")
-        vt = last.velocity_out - (last.normal @ last.velocity_out) * last.normal
-        if abs(r.final_tangential_speed - np.linalg.norm(vt)) > REL * np.linalg.norm(last.velocity_out) + 1e-300:
-            bad.append(f"final_tangential_speed {r.final_tangential_speed!r} != the last rebound's {np.linalg.norm(vt)!r}")
+            bad.append(f"rest-point: {r.final_position.tolist()} is not the last impact point {last.point.tolist()}")
+        vt = float(np.linalg.norm(last.velocity_out - (last.normal @ last.velocity_out) * last.normal))
+        if abs(r.final_tangential_speed - vt) > REL * np.linalg.norm(last.velocity_out) + 1e-300:
+            bad.append(f"final-tangential-speed: {r.final_tangential_speed!r} != the last rebound's {vt!r} m/s")
     return bad
+
+
+def _unsettled_rules(body: Body, opts: Options, r) -> list[str]:
+    """A release that did not settle met the settling rule at no impact - except at its last, where the engine may
+    stop short because the settling time (or the slide after it) would pass max_time or a budget ran out."""
+    imps = r.impacts
+    k = _first_trapping_impact(body, opts, imps)
+    if k is None:
+        return []
+    if k == r.n_impacts - 1 and HAS_BUDGET_STATUS:
+        if r.status == "budget" or opts.friction > 0.0:
+            return []
+        if r.status == "timeout" and imps[k].time + _tail(body, imps[k], opts.restitution) > opts.max_time * (1 - REL):
+            return []
+    return [f"unsettled-met-rule: impact {k} of {r.n_impacts} met the settling rule but the release ended {r.status!r}"]
