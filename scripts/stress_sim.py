@@ -373,6 +373,7 @@ def summarize_kind(kind: str, seed: int, recs: list[dict], top: int, retime: int
         "errors": errors,
         "slowest": slowest,
         "estimated_s_per_100k": float(wall.mean() * 100_000 / max(workers, 1)),
+        "estimated_cpu_s_per_100k": float(finite_cpu.mean() * 100_000) if len(finite_cpu) else math.nan,
     }
 
 
@@ -390,8 +391,9 @@ def markdown(summary: dict) -> str:
                   "| --- |" + " ---: |" * len(k["wall_s"]),
                   "| wall | " + " | ".join(f"{v:.3g}" for v in k["wall_s"].values()) + " |",
                   "| CPU | " + " | ".join(f"{v:.3g}" for v in k["cpu_s"].values()) + " |", "",
-                  f"Estimated time for 100,000 releases of this kind with {summary['workers']} worker(s): "
-                  f"{k['estimated_s_per_100k'] / 3600:.1f} h.", "",
+                  f"Estimated time for 100,000 releases of this kind: {k['estimated_s_per_100k'] / 3600:.1f} h wall "
+                  f"with {summary['workers']} worker(s) at this run's load, {k['estimated_cpu_s_per_100k'] / 3600:.1f} "
+                  f"CPU-hours (simulate calls only).", "",
                   f"Releases breaking a rule: {k['releases_with_violations']:,}.", ""]
         if k["rules_broken"]:
             lines += ["| rule | releases | first message |", "| --- | ---: | --- |"]
