@@ -367,11 +367,11 @@ def _impact_rules(oracle: SurfaceOracle, opts: Options, r) -> list[str]:
         bad.append(f"impact-off-surface: impact {k} of {r.n_impacts} (t={times[k]!r} s) lies {dist[k]:.3g} m from "
                    f"the surface (impact_tolerance {opts.impact_tolerance:g} m)")
     if oracle.mesh is None:  # a facet normal is ambiguous at an edge; an ellipsoid's normal is not
-        turn = 1.0 - np.sum(oracle.normal(table[:, 1:4]) * table[:, 10:13], axis=1)
-        k = int(np.argmax(np.abs(turn)))
-        if abs(turn[k]) > REL:
-            bad.append(f"impact-normal: impact {k}'s normal {table[k, 10:13].tolist()} is off the surface normal "
-                       f"(1 - cos = {turn[k]:.3g})")
+        off = np.linalg.norm(oracle.normal(table[:, 1:4]) - table[:, 10:13], axis=1)
+        k = int(np.argmax(off))
+        if off[k] > REL:
+            bad.append(f"impact-normal: impact {k}'s normal {table[k, 10:13].tolist()} is {off[k]:.3g} rad off the "
+                       f"surface normal")
     for k, imp in enumerate(r.impacts):
         found = _impact_law(imp, opts.restitution, opts.friction)
         if found:

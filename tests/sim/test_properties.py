@@ -13,8 +13,8 @@ bit for bit. Each release's work is capped (``max_steps`` and, where the engine 
 
 Settings: profile "tmgym-properties" (no deadline, TMGYM_PROPERTY_EXAMPLES examples per test, default 30;
 derandomized and without an example database when CI is set, so CI runs are reproducible; elsewhere failing
-examples are kept in ~/.cache/tmgym/hypothesis, not in the checkout). A failure prints the release as one line
-of Python (``simulate(...)``) to repeat it.
+examples are kept in $TMGYM_CACHE_DIR or ~/.cache/tmgym, folder hypothesis, not in the checkout). A failure
+prints the release as one line of Python (``simulate(...)``) that repeats it.
 """
 
 from __future__ import annotations
@@ -35,12 +35,14 @@ from tmgym.constants import SECONDS_PER_HOUR
 from tmgym.sim import simulate, simulate_batch
 
 CI = bool(os.environ.get("CI"))
+#: failing examples are replayed first on the next run; kept beside tmgym's other caches, not in the checkout
+EXAMPLES_DB = Path(os.environ.get("TMGYM_CACHE_DIR") or Path.home() / ".cache" / "tmgym") / "hypothesis"
 settings.register_profile(
     "tmgym-properties",
     deadline=None,
     max_examples=int(os.environ.get("TMGYM_PROPERTY_EXAMPLES", "30")),
     derandomize=CI,
-    database=None if CI else DirectoryBasedExampleDatabase(Path.home() / ".cache" / "tmgym" / "hypothesis"),
+    database=None if CI else DirectoryBasedExampleDatabase(EXAMPLES_DB),
     suppress_health_check=[HealthCheck.too_slow],  # a draw builds a body and runs a release: slow by design
     print_blob=True,
 )
