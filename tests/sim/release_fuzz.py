@@ -8,7 +8,8 @@ engine's kernels (only the body's configured gravity is taken from the body).
 
 The rules are the documented ones (README "Settling time" and "Other endings", tmgym.sim.engine):
 
-- status is one of the documented names; ``budget`` exists only where the engine has ``max_impacts``;
+- status is one of the documented names (``budget``, a spent per-trajectory budget, only where the engine's
+  STATUS_NAMES has it; there "timeout" means that the simulated time reached max_time);
 - settling_time is finite iff settled, first impact (point and time) finite iff n_impacts > 0, the final
   position, velocity and time always finite; no time beyond max_time;
 - a release settles at the first impact whose rebound apex (n.v')^2 / (2 g_n) is below the scale height,
