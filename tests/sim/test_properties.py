@@ -172,18 +172,24 @@ def _fields(r) -> list:
 
 @st.composite
 def batches(draw):
-    """A body (an ellipsoid, or the embedded body) and 2-5 releases with their own restitution and friction."""
+    """A body (an ellipsoid, or the embedded body) and 2-5 releases with their own restitution and friction.
+
+    Time limits stay at 10-1000 s: the check is bit-for-bit agreement, which long slides do not test better.
+    """
     if draw(st.booleans()):
-        spec, _, opts = draw(ellipsoid_cases())
+        spec, _, _ = draw(ellipsoid_cases())
+        caps = ELLIPSOID_CAPS
     else:
-        spec, _, opts = draw(embedded_cases())
+        spec, _, _ = draw(embedded_cases())
+        caps = POLYHEDRON_CAPS
     body = spec.build()
     n = draw(st.integers(2, 5))
-    rel = [draw(releases(body)) for _ in range(n)]
-    states = [r.state(body) for r in rel]
+    states = [draw(releases(body)).state(body) for _ in range(n)]
     assume(all(body.surface_function(p) > 0.0 for p, _ in states))
     e = [draw(st.floats(0.0, 0.99)) for _ in range(n)]
     mu = [draw(st.one_of(st.just(0.0), st.floats(0.0, 1.0))) for _ in range(n)]
+    opts = fz.Options(0.0, scale_height=draw(log_uniform(1e-3, 10.0)), max_time=draw(log_uniform(10.0, 1000.0)),
+                      caps=tuple(sorted(caps.items())), record=caps["max_steps"])
     return spec, body, np.array([p for p, _ in states]), np.array([v for _, v in states]), e, mu, opts
 
 
