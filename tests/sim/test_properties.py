@@ -48,13 +48,14 @@ settings.register_profile(
 )
 PROFILE = settings.get_profile("tmgym-properties")
 
-#: work caps per release: a few hundred ms at most, even for a marker that chatters or slides for ever
+#: work caps per release, so that a marker that chatters or slides for ever ends in bounded time (an engine without
+#: max_slide_steps still slides up to its fixed 1e6 steps: ~0.4 s on an ellipsoid, ~4 s on the embedded body)
 ELLIPSOID_CAPS = fz.budget_keywords(max_steps=3000, max_impacts=1000, max_slide_steps=50_000)
 POLYHEDRON_CAPS = fz.budget_keywords(max_steps=600, max_impacts=300, max_slide_steps=20_000)
 #: the embedded body at subdivision 2 (320 faces) with a coarse two-level field: built in seconds, cached on disk
 EMBEDDED_GRID = (("far_margin", 0.5), ("max_height", 200.0), ("near_radius", 70.0), ("spacing", 26.5),
                  ("verify_points", 1500))
-#: (density kg/m^3, spin: 0 = SLOWEST_PERIOD, 1 = 0.95 of breakup) of the embedded bodies drawn
+#: (density kg/m^3, spin: None = 19 h, 0 = SLOWEST_PERIOD, 1 = 0.95 of breakup) of the embedded bodies drawn
 EMBEDDED_VARIANTS = ((3000.0, None), (500.0, 0.0), (8000.0, 1.0))
 
 
@@ -158,9 +159,7 @@ def test_embedded_body_releases_keep_the_documented_rules(case):
 @PROFILE
 @given(case=castalia_cases())
 def test_castalia_releases_keep_the_documented_rules(case):
-    if not fz.CASTALIA.is_file():
-        pytest.fail(f"{fz.CASTALIA} is missing")
-    check(case)
+    check(case)  # a missing shape file is a FileNotFoundError naming it
 
 
 def _fields(r) -> list:
