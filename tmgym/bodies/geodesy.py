@@ -23,15 +23,17 @@ containing A and the body's z axis (or y axis, for A on the z axis) is used.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
 from . import _geodesy_kernels as _gk
-from .base import Body, as_points, lat_lon_of
+from .base import Body, as_points, check_range, lat_lon_of
 from .ellipsoid import Ellipsoid
 
 _TINY_ANGLE = 1e-12
+#: Bounds of the polyline's resolution: segments subtend at least this angle (rad; 0.3 mm on a 265 m body)...
+MIN_SEGMENT_ANGLE = 1e-6
+#: ... and a path has at most this many (1.6 MB of points per path).
+MAX_SEGMENTS = 65_536
 
 
 def _surface_points(body: Body, dirs: np.ndarray) -> np.ndarray:
@@ -52,8 +54,8 @@ def surface_distance(body: Body, points_a, points_b, max_segment_angle: float = 
     ----------
     body : any Body.
     points_a, points_b : (3,) or (N, 3) body-frame points (m) on the surface.
-    max_segment_angle : largest angle (rad, in (0, 0.5]) a polyline segment may subtend at the centre.
-    max_segments : cap on segments per path (>= 1); reached only for near-antipodal points at a
+    max_segment_angle : largest angle (rad, in [1e-6, 0.5]) a polyline segment may subtend at the centre.
+    max_segments : cap on segments per path (in [1, 65536]); reached only for near-antipodal points at a
         fine ``max_segment_angle``.
 
     Returns a float or an (N,) array.
@@ -64,11 +66,10 @@ def surface_distance(body: Body, points_a, points_b, max_segment_angle: float = 
     b, single_b = as_points(points_b, "points_b")
     if a.shape != b.shape:
         raise ValueError(f"points_a and points_b must have the same shape, got {a.shape} and {b.shape}")
-    step = float(max_segment_angle)
-    if not (math.isfinite(step) and 0.0 < step <= 0.5):
-        raise ValueError(f"max_segment_angle must lie in (0, 0.5] rad, got {max_segment_angle!r}")
-    if isinstance(max_segments, bool) or not isinstance(max_segments, (int, np.integer)) or max_segments < 1:
-        raise ValueError(f"max_segments must be an integer >= 1, got {max_segments!r}")
+    step = check_range(max_segment_angle, "max_segment_angle", MIN_SEGMENT_ANGLE, 0.5, "rad")
+    if (isinstance(max_segments, bool) or not isinstance(max_segments, (int, np.integer))
+            or not 1 <= max_segments <= MAX_SEGMENTS):
+        raise ValueError(f"max_segments must be an integer in [1, {MAX_SEGMENTS}], got {max_segments!r}")
 
     if np.any(np.einsum("ij,ij->i", a, a) == 0.0) or np.any(np.einsum("ij,ij->i", b, b) == 0.0):
         raise ValueError("points_a and points_b must not be the centre of mass")

@@ -21,8 +21,8 @@ from .._parallel import run_chunked
 from ..constants import G, SECONDS_PER_HOUR
 from . import _polyhedron_kernels as _pk
 from . import kernel as _k
-from .base import Body, as_points, check_positive, direction_of, rotation_rate
-from .mesh_io import MeshError, read_mesh, unit_scale, validate_mesh
+from .base import SIZE_RANGE_M, Body, as_flag, check_density, check_range, direction_of, rotation_rate
+from .mesh_io import MeshError, mesh_source, read_mesh, unit_scale, validate_mesh
 
 FieldKind = Literal["direct", "grid"]
 
@@ -101,10 +101,12 @@ class Polyhedron(Body):
     ----------
     vertices, faces : the mesh, in ``unit``; faces are 0-based triangles wound counter-clockwise
         seen from outside.
-    density : kg/m^3, > 0.
-    rotation_period : s, > 0; ``None`` or ``inf`` for a body at rest.
+    density : kg/m^3, in [100, 25000].
+    rotation_period : s, >= 1; ``None`` or ``inf`` for a body at rest.
+    retrograde : spin about -z (clockwise seen from +z) instead of +z; the period stays positive and
+        :attr:`omega` carries the sign.
     unit : "m" or "km", the unit of ``vertices``.
-    mean_radius : if given, scale the mesh to this volume-equivalent radius (m).
+    mean_radius : if given, scale the mesh to this volume-equivalent radius (m, in [1, 1e6]).
     center : move the origin to the centre of mass (implied by ``principal_axes``).
     principal_axes : rotate onto the principal axes: x minimum, z maximum moment of inertia.
     field : "direct" (the Werner-Scheeres sum everywhere) or "grid" (precomputed near-body field,
@@ -113,27 +115,41 @@ class Polyhedron(Body):
     repair : let ``trimesh.repair`` fix holes, winding, degenerate and duplicate faces.
     check_self_intersection : look for crossing facets (exact segment-triangle tests on a BVH).
     check_scale : reject sizes implausible for a small body in ``unit`` (10 m to 1000 km radius),
-        which catches a kilometre file declared in metres; turn off for small test shapes.
+        which catches a kilometre file declared in metres, and warn (unless ``mean_radius`` sets the size)
+        outside 50 m to 100 km, where metres declared as km land; turn off for small test shapes.
+
+    A mesh must be one closed, outward-wound, edge-connected surface; see :func:`.mesh_io.validate_mesh`.
     """
 
     def __init__(self, vertices, faces, density: float = 3000.0,
                  rotation_period: float | None = 19.0 * SECONDS_PER_HOUR, *, unit: str = "m",
                  mean_radius: float | None = None, center: bool = True, principal_axes: bool = True,
                  field: FieldKind = "direct", grid: dict | None = None, repair: bool = False,
-                 check_self_intersection: bool = True, check_scale: bool = True, name: str | None = None):
-        self.density = check_positive(density, "density")
-        self.omega = rotation_rate(rotation_period)
+                 check_self_intersection: bool = True, check_scale: bool = True, name: str | None = None,
+                 retrograde: bool = False):
+        self.density = check_density(density)
+        self.omega = rotation_rate(rotation_period, retrograde)
         unit_scale(unit)
+        center, principal_axes, repair, check_self_intersection, check_scale = (
+            as_flag(val, key) for key, val in (("center", center), ("principal_axes", principal_axes),
+                                               ("repair", repair), ("check_self_intersection", check_self_intersection),
+                                               ("check_scale", check_scale)))
+        if mean_radius is not None:
+            check_range(mean_radius, "mean_radius", *SIZE_RANGE_M, "m")
+        if name is not None and not isinstance(name, str):
+            raise ValueError(f"name must be a string or None, got {name!r}")
         if field not in ("direct", "grid"):
             raise ValueError(f"field must be 'direct' or 'grid', got {field!r}")
-        v, f = validate_mesh(vertices, faces, unit=unit, repair=repair, check_scale_range=check_scale)
+        if grid is not None and not isinstance(grid, dict):
+            raise ValueError(f"grid must be a dict of FieldGridSpec options or None, got {grid!r}")
+        v, f = validate_mesh(vertices, faces, unit=unit, repair=repair, check_scale_range=check_scale,
+                             warn_scale=mean_radius is None)
         if principal_axes or center:
             com, axes = principal_frame(v, f)
             v = v - com
             if principal_axes:
                 v = v @ axes.T
         if mean_radius is not None:
-            check_positive(mean_radius, "mean_radius")
             vol = _signed_volume(v, f)
             v = v * (mean_radius / ((3.0 * vol / (4.0 * math.pi)) ** (1.0 / 3.0)))
         self._vertices = np.ascontiguousarray(v)
@@ -164,11 +180,15 @@ class Polyhedron(Body):
     def from_file(cls, path: str | Path, unit: str = "km", density: float = 3000.0,
                   rotation_period: float | None = 19.0 * SECONDS_PER_HOUR, mean_radius: float | None = None,
                   principal_axes: bool = True, **kwargs) -> "Polyhedron":
-        """Load a shape model (OBJ, PLY, STL, OFF or a PDS vertex/facet table); see the class for options."""
+        """Load a shape model (OBJ, PLY, STL, OFF or a PDS vertex/facet table); see the class for options.
+
+        Errors and warnings about the mesh name the file (and, for a malformed record, its line).
+        """
         v, f = read_mesh(path)
         kwargs.setdefault("name", Path(path).stem)
-        return cls(v, f, density=density, rotation_period=rotation_period, unit=unit, mean_radius=mean_radius,
-                   principal_axes=principal_axes, **kwargs)
+        with mesh_source(path):
+            return cls(v, f, density=density, rotation_period=rotation_period, unit=unit, mean_radius=mean_radius,
+                       principal_axes=principal_axes, **kwargs)
 
     @classmethod
     def from_trimesh(cls, mesh: trimesh.Trimesh, **kwargs) -> "Polyhedron":
@@ -188,7 +208,7 @@ class Polyhedron(Body):
         if field not in ("direct", "grid"):
             raise ValueError(f"field must be 'direct' or 'grid', got {field!r}")
         new.field = field
-        new._grid_options = dict(grid) if grid else dict(self._grid_options)
+        new._grid_options = dict(grid) if grid else dict(self._grid_options)  # FieldGridSpec checks each option
         new._field_grid = None
         if field == "grid":
             from .field_grid import FieldGridSpec, load_or_build
@@ -230,7 +250,7 @@ class Polyhedron(Body):
 
     def __repr__(self) -> str:
         return (f"Polyhedron(name={self.name!r}, faces={len(self._faces)}, mean_radius={self.mean_radius:.6g}, "
-                f"density={self.density:.6g}, rotation_period={self.rotation_period:.6g}, field={self.field!r})")
+                f"density={self.density:.6g}, {self._spin_repr()}, field={self.field!r})")
 
     # --- Body -----------------------------------------------------------------------------------
     @property
@@ -260,7 +280,7 @@ class Polyhedron(Body):
 
     def direct_field(self, points) -> tuple[np.ndarray, np.ndarray]:
         """(potential (N,), acceleration (N, 3)) from the exact Werner-Scheeres sum, whatever ``field`` is."""
-        p, single = as_points(points)
+        p, single = self._points(points)
         out = np.empty((len(p), 4))
         run_chunked(lambda lo, hi: _direct_many(self._arrays, p, out, lo, hi), len(p), chunk=256)
         if single:
@@ -269,7 +289,7 @@ class Polyhedron(Body):
 
     def laplacian(self, points) -> np.ndarray:
         """Laplacian of U (1/s^2): -4 pi G rho inside, 0 outside (the solid-angle sum)."""
-        p, single = as_points(points)
+        p, single = self._points(points)
         out = np.empty(len(p))
         run_chunked(lambda lo, hi: _laplacian_many(self._arrays, p, out, lo, hi), len(p), chunk=256)
         return out[0] if single else out
@@ -281,15 +301,13 @@ class Polyhedron(Body):
     def surface_point(self, lat_deg, lon_deg) -> tuple[np.ndarray, np.ndarray]:
         """Outermost crossing of the ray from the origin at planetocentric lat/lon (deg), and its facet normal."""
         d = direction_of(lat_deg, lon_deg)
-        dd = np.ascontiguousarray(np.atleast_2d(d))
+        dd = np.ascontiguousarray(d.reshape(-1, 3))
         pts = np.empty_like(dd)
         nrm = np.empty_like(dd)
         run_chunked(lambda lo, hi: _rays_many(self._arrays, dd, pts, nrm, lo, hi), len(dd), chunk=256)
         if not np.all(np.isfinite(pts)):
             raise ValueError("some rays from the origin miss the mesh; is the origin outside the body?")
-        if d.ndim == 1:
-            return pts[0], nrm[0]
-        return pts, nrm
+        return pts.reshape(d.shape), nrm.reshape(d.shape)
 
 
 def _signed_volume(v: np.ndarray, f: np.ndarray) -> float:

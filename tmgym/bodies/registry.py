@@ -7,8 +7,10 @@ Kinds (the ``kind`` key):
 * ``embedded_irregular``: the contact binary shipped with tmgym (``mean_radius``, ``subdivisions``);
 * ``polyhedron``: a shape file (``path``, ``unit``, ``mean_radius``, ``principal_axes``, ...).
 
-All take ``density`` (kg/m^3) and the spin as ``rotation_period`` (s) or ``rotation_period_hours``
-(null for a body at rest); the irregular kinds take ``field: grid | direct`` and ``grid`` options
+All take ``density`` (kg/m^3), the spin as ``rotation_period`` (s) or ``rotation_period_hours``
+(null for a body at rest) and ``retrograde: true`` for spin about -z (the period stays positive); the
+ranges are those of :mod:`tmgym.bodies.base`. Numbers may not be booleans, flags must be booleans. The
+irregular kinds take ``field: grid | direct`` and ``grid`` options
 (see :class:`tmgym.bodies.field_grid.FieldGridSpec`). Relative shape paths are read from the YAML
 file's folder, then the working directory, then the project root.
 """
@@ -19,10 +21,27 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError, model_validator
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, StrictInt, TypeAdapter, ValidationError,
+                      field_validator, model_validator)
 
 from ..constants import SECONDS_PER_HOUR
-from .base import Body
+from .base import MIN_ROTATION_PERIOD_S, SIZE_RANGE_M, Body, check_density, check_range, rotation_rate
+
+
+def _not_bool(value: Any) -> Any:
+    """Refuse YAML's true/false where a number is meant (pydantic would read them as 1 and 0)."""
+    if isinstance(value, bool):
+        raise ValueError(f"must be a number, got the boolean {value!r}")
+    return value
+
+
+#: a float field that refuses booleans (numeric strings such as PyYAML's "3e3" are still read as numbers)
+Real = Annotated[float, BeforeValidator(_not_bool)]
+
+
+def _check_size(value: float | None, name: str) -> float | None:
+    return None if value is None else check_range(value, name, *SIZE_RANGE_M, "m")
+
 
 _PROJECT_ROOT = Path(__file__).resolve().parents[2]
 _BODY_CONFIGS = _PROJECT_ROOT / "configs" / "bodies"
@@ -31,9 +50,10 @@ _BODY_CONFIGS = _PROJECT_ROOT / "configs" / "bodies"
 class _Spec(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    density: float = Field(3000.0, gt=0.0, allow_inf_nan=False, description="kg/m^3")
-    rotation_period: float | None = Field(19.0 * SECONDS_PER_HOUR, gt=0.0, description="s; null: at rest")
-    rotation_period_hours: float | None = Field(None, gt=0.0, allow_inf_nan=False, description="h")
+    density: Real = Field(3000.0, description="kg/m^3")
+    rotation_period: Real | None = Field(19.0 * SECONDS_PER_HOUR, description="s, >= 1 (inf or null: at rest)")
+    rotation_period_hours: Real | None = Field(None, description="h")
+    retrograde: StrictBool = Field(False, description="spin about -z (clockwise seen from +z)")
 
     @model_validator(mode="before")
     @classmethod
@@ -41,8 +61,27 @@ class _Spec(BaseModel):
         if isinstance(data, dict) and data.get("rotation_period_hours") is not None:
             if data.get("rotation_period") is not None:
                 raise ValueError("give rotation_period (s) or rotation_period_hours, not both")
-            data = {**data, "rotation_period": data["rotation_period_hours"] * SECONDS_PER_HOUR}
+            hours = _not_bool(data["rotation_period_hours"])
+            try:
+                seconds = float(hours) * SECONDS_PER_HOUR
+            except (TypeError, ValueError):
+                raise ValueError(f"rotation_period_hours must be a number, got {hours!r}") from None
+            if not seconds >= MIN_ROTATION_PERIOD_S:
+                raise ValueError(f"rotation_period_hours must be at least {MIN_ROTATION_PERIOD_S:g} s in hours (inf "
+                                 f"or null: at rest; for spin about -z set retrograde: true), got {hours!r}")
+            data = {**data, "rotation_period": seconds}
         return data
+
+    @field_validator("density")
+    @classmethod
+    def _density_in_range(cls, v: float) -> float:
+        return check_density(v)
+
+    @field_validator("rotation_period")
+    @classmethod
+    def _period_in_range(cls, v: float | None) -> float | None:
+        rotation_rate(v)  # the same range as the bodies: a duration >= 1 s, inf or null at rest
+        return v
 
     @property
     def period_s(self) -> float | None:
@@ -51,10 +90,15 @@ class _Spec(BaseModel):
 
 class EllipsoidSpec(_Spec):
     kind: Literal["ellipsoid"] = "ellipsoid"
-    nominal: bool = False
-    semi_axes: tuple[float, float, float] | None = None
-    shape_ratio: tuple[float, float, float] | None = None
-    mean_radius: float | None = Field(None, gt=0.0, allow_inf_nan=False, description="m")
+    nominal: StrictBool = False
+    semi_axes: tuple[Real, Real, Real] | None = None
+    shape_ratio: tuple[Real, Real, Real] | None = None
+    mean_radius: Real | None = Field(None, description="m")
+
+    @field_validator("mean_radius")
+    @classmethod
+    def _radius_in_range(cls, v: float | None) -> float | None:
+        return _check_size(v, "mean_radius")
 
     @model_validator(mode="after")
     def _one_shape(self) -> "EllipsoidSpec":
@@ -70,13 +114,13 @@ class EllipsoidSpec(_Spec):
     def build(self, base_dir: Path | None = None) -> Body:
         from .ellipsoid import Ellipsoid
 
+        spin = dict(rotation_period=self.period_s, retrograde=self.retrograde)
         if self.nominal:
             e = Ellipsoid.nominal()
-            return Ellipsoid(e.semi_axes, density=self.density, rotation_period=self.period_s)
+            return Ellipsoid(e.semi_axes, density=self.density, **spin)
         if self.semi_axes is not None:
-            return Ellipsoid(self.semi_axes, density=self.density, rotation_period=self.period_s)
-        return Ellipsoid.from_shape_ratio(self.shape_ratio, mean_radius=self.mean_radius, density=self.density,
-                                          rotation_period=self.period_s)
+            return Ellipsoid(self.semi_axes, density=self.density, **spin)
+        return Ellipsoid.from_shape_ratio(self.shape_ratio, mean_radius=self.mean_radius, density=self.density, **spin)
 
 
 class _IrregularSpec(_Spec):
@@ -88,31 +132,43 @@ class _IrregularSpec(_Spec):
 
 class EmbeddedSpec(_IrregularSpec):
     kind: Literal["embedded_irregular"] = "embedded_irregular"
-    mean_radius: float = Field(265.0, gt=0.0, allow_inf_nan=False, description="m")
-    subdivisions: int = Field(3, ge=1, le=6)
+    mean_radius: Real = Field(265.0, description="m")
+    subdivisions: StrictInt = Field(3, ge=1, le=6)
+
+    @field_validator("mean_radius")
+    @classmethod
+    def _radius_in_range(cls, v: float) -> float:
+        return _check_size(v, "mean_radius")
 
     def build(self, base_dir: Path | None = None) -> Body:
         from .embedded import embedded_irregular
 
         return embedded_irregular(mean_radius=self.mean_radius, density=self.density, rotation_period=self.period_s,
-                                  subdivisions=self.subdivisions, field=self.field, grid=self.grid)
+                                  retrograde=self.retrograde, subdivisions=self.subdivisions, field=self.field,
+                                  grid=self.grid)
 
 
 class PolyhedronSpec(_IrregularSpec):
     kind: Literal["polyhedron"] = "polyhedron"
     path: str
     unit: Literal["m", "km"] = "km"
-    mean_radius: float | None = Field(None, gt=0.0, allow_inf_nan=False, description="m; null keeps the size")
-    principal_axes: bool = True
-    center: bool = True
-    repair: bool = False
+    mean_radius: Real | None = Field(None, description="m; null keeps the size")
+    principal_axes: StrictBool = True
+    center: StrictBool = True
+    repair: StrictBool = False
     name: str | None = None
+
+    @field_validator("mean_radius")
+    @classmethod
+    def _radius_in_range(cls, v: float | None) -> float | None:
+        return _check_size(v, "mean_radius")
 
     def build(self, base_dir: Path | None = None) -> Body:
         from .polyhedron import Polyhedron
 
         return Polyhedron.from_file(resolve_shape_path(self.path, base_dir), unit=self.unit, density=self.density,
-                                    rotation_period=self.period_s, mean_radius=self.mean_radius,
+                                    rotation_period=self.period_s, retrograde=self.retrograde,
+                                    mean_radius=self.mean_radius,
                                     principal_axes=self.principal_axes, center=self.center, repair=self.repair,
                                     field=self.field, grid=self.grid,
                                     **({"name": self.name} if self.name else {}))

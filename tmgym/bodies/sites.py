@@ -12,15 +12,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import Body, lat_lon_of, local_frame
+from .base import Body, as_angles, lat_lon_of, local_frame
 
 _GOLDEN_ANGLE = math.pi * (3.0 - math.sqrt(5.0))
+#: Most lattice directions one call makes (72 MiB of float64): sites ~1 m apart on a 265 m body.
+MAX_SITES = 3_000_000
 
 
 def fibonacci_directions(n: int) -> np.ndarray:
     """(n, 3) unit vectors of a golden-angle lattice: equal-area bands in z, longitudes turned by the golden angle."""
-    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
-        raise ValueError(f"n must be an integer >= 1, got {n!r}")
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or not 1 <= n <= MAX_SITES:
+        raise ValueError(f"n must be an integer in [1, {MAX_SITES:,}], got {n!r}")
     k = np.arange(n, dtype=float)
     z = 1.0 - (2.0 * k + 1.0) / n  # cell centres of n equal-area bands
     rho = np.sqrt(np.maximum(0.0, 1.0 - z * z))
@@ -67,8 +69,8 @@ def site_properties(body: Body, lat_deg, lon_deg) -> SiteProperties:
     """
     if not isinstance(body, Body):
         raise ValueError(f"body must be a tmgym Body, got {type(body).__name__}")
-    lat = np.atleast_1d(np.asarray(lat_deg, dtype=float)).ravel()
-    lon = np.atleast_1d(np.asarray(lon_deg, dtype=float)).ravel()
+    lat = np.atleast_1d(as_angles(lat_deg, "lat_deg")).ravel()
+    lon = np.atleast_1d(as_angles(lon_deg, "lon_deg")).ravel()
     if lat.shape != lon.shape:
         raise ValueError(f"lat_deg and lon_deg must have the same shape, got {np.shape(lat_deg)} and {np.shape(lon_deg)}")
     point, normal = body.surface_point(lat, lon)
