@@ -1,5 +1,6 @@
-"""Shared by the body tests: real shape models from ../shared/shapes beside the checkout."""
+"""Shared by the body tests: real shape models from ../shared/shapes beside the checkout, optional oracles."""
 
+import importlib
 import os
 from pathlib import Path
 
@@ -16,3 +17,14 @@ def shape(name: str) -> Path:
             pytest.fail(f"shape model {p} is missing (CI is set, so this test may not be skipped)")
         pytest.skip(f"shape model {p} not available")
     return p
+
+
+def oracle(module: str):
+    """An optional oracle package (the test extra): required under CI (a missing one fails), skipped elsewhere."""
+    if os.environ.get("CI"):
+        try:
+            return importlib.import_module(module)
+        except ImportError as exc:
+            pytest.fail(f"oracle package {module!r} is missing ({exc}); CI is set, so this test may not be skipped: "
+                        "install the test extra (pip install -e '.[test]')")
+    return pytest.importorskip(module)

@@ -13,7 +13,7 @@ import trimesh
 
 from tmgym.bodies import Ellipsoid, Polyhedron, site_properties
 from tmgym.constants import G
-from body_helpers import shape
+from body_helpers import oracle, shape
 
 
 
@@ -34,7 +34,7 @@ def _flight_points(body, n, rng):
 
 
 def test_castalia_matches_polyhedral_gravity_to_1e10(castalia):
-    pg = pytest.importorskip("polyhedral_gravity")
+    pg = oracle("polyhedral_gravity")
     rng = np.random.default_rng(7)
     pts = _flight_points(castalia, 600, rng)
     # The mesh was validated by trimesh (watertight, consistent, outward); polyhedral-gravity's own check
@@ -52,7 +52,7 @@ def test_castalia_matches_polyhedral_gravity_to_1e10(castalia):
     np.testing.assert_allclose(castalia.potential(pts), u, rtol=1e-15)
 
 
-def _unit_cube(side=1.0, density=1.0):
+def _unit_cube(side=1.0, density=3000.0):
     box = trimesh.creation.box(extents=(side, side, side))
     return Polyhedron(box.vertices, box.faces, density=density, rotation_period=None, center=False,
                       principal_axes=False, unit="m", check_scale=False)
@@ -64,9 +64,9 @@ def test_cube_centre_and_corner_closed_forms():
     # G rho a (2 ln((1 + sqrt 2) sqrt 2 / (1 + sqrt 3)) + pi/6).
     a = 10.0
     cube = _unit_cube(side=1.0)
-    body = Polyhedron(cube.vertices * a, cube.faces, density=2.0, rotation_period=None, center=False,
+    body = Polyhedron(cube.vertices * a, cube.faces, density=2000.0, rotation_period=None, center=False,
                       principal_axes=False, check_scale=False)
-    k = G * 2.0
+    k = G * 2000.0
     u0 = 3.0 * math.log(2.0 + math.sqrt(3.0)) - math.pi / 2.0
     u, g = body.direct_field(np.zeros(3))
     assert abs(u / (k * a * a) - u0) < 1e-13 * u0
@@ -82,10 +82,10 @@ def test_cube_centre_and_corner_closed_forms():
 
 
 def test_cube_against_polyhedral_gravity_outside():
-    pg = pytest.importorskip("polyhedral_gravity")
-    body = _unit_cube(side=1.0, density=1e6)
+    pg = oracle("polyhedral_gravity")
+    body = _unit_cube(side=1.0, density=3000.0)
     pts = np.array([[1.0, 2.0, 3.0], [0.6, 0.1, -0.2], [0.5000001, 0.2, 0.1], [-3.0, 0.0, 0.0]])
-    res = pg.GravityEvaluable(pg.Polyhedron((body.vertices, body.faces), 1e6))(pts)
+    res = pg.GravityEvaluable(pg.Polyhedron((body.vertices, body.faces), 3000.0))(pts)
     u, g = body.direct_field(pts)
     np.testing.assert_allclose(u, [r[0] for r in res], rtol=1e-12)
     np.testing.assert_allclose(g, [r[1] for r in res], rtol=1e-11, atol=1e-12 * np.abs(g).max())
@@ -94,7 +94,8 @@ def test_cube_against_polyhedral_gravity_outside():
 def test_regular_tetrahedron_against_cubature():
     v = np.array([[1, 1, 1], [1, -1, -1], [-1, 1, -1], [-1, -1, 1]], float) * 5.0
     f = np.array([[0, 1, 2], [0, 3, 1], [0, 2, 3], [1, 3, 2]])
-    body = Polyhedron(v, f, density=1.0, rotation_period=None, center=False, principal_axes=False, check_scale=False)
+    body = Polyhedron(v, f, density=1000.0, rotation_period=None, center=False, principal_axes=False,
+                      check_scale=False)
     assert abs(body.volume - 8.0 / 3.0 * 125.0) < 1e-9
     x = np.array([7.0, -2.0, 3.0])
     # U/G rho = integral of 1/|r - x| over the tetrahedron: Gauss-Legendre on the cube mapped onto it
@@ -112,8 +113,8 @@ def test_regular_tetrahedron_against_cubature():
     u_ref = jac * np.sum(wt / d)
     g_ref = jac * np.einsum("ijk,ijkl->l", wt / d**3, r)
     u_val, g_val = body.direct_field(x)
-    assert abs(u_val / G - u_ref) < 1e-12 * u_ref
-    np.testing.assert_allclose(g_val / G, g_ref, rtol=1e-11)
+    assert abs(u_val / (G * 1000.0) - u_ref) < 1e-12 * u_ref
+    np.testing.assert_allclose(g_val / (G * 1000.0), g_ref, rtol=1e-11)
 
 
 def test_laplacian_is_minus_4_pi_g_rho_inside_and_zero_outside(castalia):

@@ -7,7 +7,7 @@ import pytest
 import trimesh
 
 from tmgym.bodies import MeshError, Polyhedron, embedded_irregular, load_body
-from tmgym.bodies.mesh_io import read_mesh, validate_mesh
+from tmgym.bodies.mesh_io import mesh_problems, read_mesh, validate_mesh
 from body_helpers import SHAPES, shape
 
 REPO = Path(__file__).resolve().parents[2]
@@ -60,7 +60,7 @@ def test_pds_tables(tmp_path, castalia_km):
 def test_bad_table(tmp_path):
     p = tmp_path / "bad.tab"
     p.write_text("4 4\n0 0 0\n1 0 0\n0 1 0\n0 0 1\n1 2 3\n1 2 9\n1 3 4\n2 3 4\n")
-    with pytest.raises(MeshError, match="facet indices span"):
+    with pytest.raises(MeshError, match=r"bad\.tab:7: face index 9 is out of range"):
         read_mesh(p)
     with pytest.raises(FileNotFoundError):
         read_mesh(tmp_path / "nope.obj")
@@ -114,11 +114,12 @@ def test_degenerate_duplicate_and_unused():
 
 
 def test_self_intersection_is_reported():
-    # two overlapping closed boxes in one mesh: watertight, consistent and outward, but the facets cross
-    a = trimesh.creation.box(extents=(300.0, 300.0, 300.0))
-    b = trimesh.creation.box(extents=(300.0, 300.0, 300.0), transform=trimesh.transformations.translation_matrix((100, 80, 60)))
-    v = np.vstack([a.vertices, b.vertices])
-    f = np.vstack([a.faces, b.faces + len(a.vertices)])
+    # one closed surface whose facets cross: an icosphere with one vertex pushed through the far side. It is
+    # watertight, consistently wound, in one piece and of positive volume, so only the crossing test sees it.
+    v, f = _mesh_m()
+    v = v.copy()
+    v[0] *= -1.5
+    assert not mesh_problems(v, f)
     with pytest.raises(MeshError, match="self-intersecting"):
         Polyhedron(v, f, principal_axes=False)
 

@@ -35,7 +35,7 @@ MAX_POINT_DISTANCE_M = 1.0e12
 
 
 def as_real(value, name: str) -> float:
-    """``value`` as a float if it is a real number (not a bool, a string, None or complex), else ValueError naming it."""
+    """``value`` as a float if it is a real number (not a bool, string, None or complex), else ValueError naming it."""
     if isinstance(value, np.ndarray) and value.ndim == 0:
         value = value[()]
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):

@@ -95,7 +95,10 @@ def _read_with_trimesh(path: Path, suffix: str) -> tuple[np.ndarray, np.ndarray]
         raise MeshError(f"{path}: trimesh found no triangle mesh in the file")
     if suffix == ".stl":  # STL stores each triangle's corners separately: sharing them is part of reading it
         mesh.merge_vertices()
-    return np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+    v, f = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
+    if f.min() < 0 or f.max() >= len(v):
+        raise MeshError(f"{path}: face indices span [{f.min()}, {f.max()}] for {len(v)} vertices")
+    return v, f
 
 
 def _records(path: Path):

@@ -21,8 +21,8 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import yaml
-from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, StrictInt, TypeAdapter, ValidationError,
-                      field_validator, model_validator)
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, StrictInt, TypeAdapter,
+                      ValidationError, field_validator, model_validator)
 
 from ..constants import SECONDS_PER_HOUR
 from .base import MIN_ROTATION_PERIOD_S, SIZE_RANGE_M, Body, check_density, check_range, rotation_rate
@@ -61,8 +61,10 @@ class _Spec(BaseModel):
         if isinstance(data, dict) and data.get("rotation_period_hours") is not None:
             if data.get("rotation_period") is not None:
                 raise ValueError("give rotation_period (s) or rotation_period_hours, not both")
-            hours = _not_bool(data["rotation_period_hours"])
+            hours = data["rotation_period_hours"]
             try:
+                if isinstance(hours, bool):
+                    raise TypeError
                 seconds = float(hours) * SECONDS_PER_HOUR
             except (TypeError, ValueError):
                 raise ValueError(f"rotation_period_hours must be a number, got {hours!r}") from None
