@@ -21,7 +21,7 @@ def _ico(radius=300.0, subdivisions=1, centre=(0.0, 0.0, 0.0)):
 
 
 def _obj(path, v, f, base=1, header="# test mesh\n", extra=""):
-    path.write_text(header + "".join(f"v {a!r} {b!r} {c!r}\n" for a, b, c in v)
+    path.write_text(header + "".join(f"v {float(a)!r} {float(b)!r} {float(c)!r}\n" for a, b, c in v)
                     + "".join(f"f {i + base} {j + base} {k + base}\n" for i, j, k in f) + extra)
     return path
 
@@ -49,10 +49,11 @@ def test_a_zero_based_obj_is_read_as_such_with_a_warning(tmp_path):
     assert body.volume == pytest.approx(Polyhedron(v, f).volume, rel=1e-12)
 
 
-def test_an_index_0_in_a_one_based_obj_is_out_of_range(tmp_path):
+def test_indices_0_and_v_in_one_obj_fit_no_base(tmp_path):
     v, f = _ico()
     p = _obj(tmp_path / "mixed.obj", v, f, base=1, extra="f 0 1 42\n")  # 0 and 42 (= V): neither base fits
-    with pytest.raises(MeshError, match=rf"mixed\.obj:{_line_of(p, 'f 0 1 42')}: face index 42 is out of range"):
+    with pytest.raises(MeshError, match=rf"mixed\.obj:{_line_of(p, 'f 0 1 42')}: face index 0 here and 42 at line "
+                                        r"\d+: for 42 vertices the indices are neither 0-based"):
         read_mesh(p)
 
 
@@ -67,7 +68,7 @@ def test_an_out_of_range_face_index_names_file_and_line(tmp_path):
 
 @pytest.mark.parametrize("bad, match", [("v 1.0 abc 2.0", "'abc' is not a number"),
                                         ("v 1.0 2.0", "a vertex needs three coordinates"),
-                                        ("v 1.0 nan 2.0", "is not finite")])
+                                        ("v 1.0 nan 2.0", "vertex coordinate 'nan' is not finite")])
 def test_a_malformed_vertex_line_names_file_and_line(tmp_path, bad, match):
     """Issue #17: a malformed ``v`` line surfaced as a raw numpy/trimesh error."""
     v, f = _ico()
@@ -97,7 +98,7 @@ def test_obj_records_polygons_and_relative_indices(tmp_path):
         s1, s2 = a[(i + 1) % 3], a[(i + 2) % 3]
         assert {s1, s2} == set(shared)
         quads.append([lone_a, s1, lone_b, s2])
-    lines = ["mtllib box.mtl", "o box", "g side"] + [f"v {x!r} {y!r} {z!r}" for x, y, z in v]
+    lines = ["mtllib box.mtl", "o box", "g side"] + [f"v {float(x)!r} {float(y)!r} {float(z)!r}" for x, y, z in v]
     lines += ["vn 0 0 1", "vt 0.5 0.5", "s off", "usemtl stone"]
     n = len(v)
     for q in quads:  # relative indices for half of them, v/vt/vn forms for the rest

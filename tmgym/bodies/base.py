@@ -90,6 +90,19 @@ def rotation_rate(rotation_period: float | None, retrograde: bool = False) -> fl
     return -w if retro else w
 
 
+def _real_array(raw: np.ndarray, name: str, given) -> np.ndarray:
+    """``raw`` as float64 if every entry is a real number; ValueError naming ``name`` for bools, complex numbers,
+    text or None (numpy would turn None into NaN and True into 1 without a word)."""
+    if raw.dtype.kind == "O":
+        if not all(isinstance(x, numbers.Real) and not isinstance(x, (bool, np.bool_)) for x in raw.ravel()):
+            raise ValueError(f"{name} must hold real numbers, got {given!r}")
+        return raw.astype(np.float64)
+    if raw.dtype.kind not in "iuf":
+        raise ValueError(f"{name} must hold real numbers, got an array of {raw.dtype} (bool, complex and text are "
+                         "refused)")
+    return raw.astype(np.float64, copy=False)
+
+
 def as_points(points, name: str = "points", max_distance: float | None = None) -> tuple[np.ndarray, bool]:
     """Return ``points`` as a C-contiguous (N, 3) float64 array and whether one point was given.
 
@@ -100,15 +113,7 @@ def as_points(points, name: str = "points", max_distance: float | None = None) -
         raw = np.asarray(points)
     except (TypeError, ValueError) as exc:  # ragged nested lists
         raise ValueError(f"{name} must be an array of shape (3,) or (N, 3), got {points!r} ({exc})") from None
-    if raw.dtype.kind == "O":
-        try:
-            raw = raw.astype(np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must hold real numbers, got {points!r}") from None
-    if raw.dtype.kind not in "iuf":
-        raise ValueError(f"{name} must hold real numbers, got an array of {raw.dtype} (bool, complex and text "
-                         "are refused)")
-    arr = raw.astype(np.float64, copy=False)
+    arr = _real_array(raw, name, points)
     single = arr.ndim == 1
     if single:
         arr = arr[None, :]
@@ -175,14 +180,7 @@ def as_angles(values, name: str) -> np.ndarray:
         raw = np.asarray(values)
     except (TypeError, ValueError) as exc:
         raise ValueError(f"{name} must be a number or an array of numbers, got {values!r} ({exc})") from None
-    if raw.dtype.kind == "O":
-        try:
-            raw = raw.astype(np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must hold real numbers, got {values!r}") from None
-    if raw.dtype.kind not in "iuf":
-        raise ValueError(f"{name} must hold real numbers (degrees), got an array of {raw.dtype}")
-    out = raw.astype(np.float64, copy=False)
+    out = _real_array(raw, name, values)
     if not np.all(np.isfinite(out)):
         raise ValueError(f"{name} must be finite")
     return out

@@ -191,6 +191,11 @@ def _require_records(path: Path, verts: list, faces: list) -> tuple[np.ndarray, 
 def _zero_base(path: Path, faces: np.ndarray, lines: np.ndarray, nv: int, obj: bool) -> np.ndarray:
     """0-based faces from 1-based (or, detected by an index 0, 0-based) ones; MeshError with the line otherwise."""
     lo = int(faces.min())
+    if lo == 0 and int(faces.max()) == nv:
+        zero = int(lines[np.flatnonzero((faces == 0).any(axis=1))[0]])
+        top = int(lines[np.flatnonzero((faces == nv).any(axis=1))[0]])
+        raise MeshError(f"{path}:{zero}: face index 0 here and {nv} at line {top}: for {nv} vertices the indices are "
+                        f"neither 0-based (0..{nv - 1}) nor 1-based (1..{nv})")
     if lo == 0:
         top = nv - 1
         if obj:
