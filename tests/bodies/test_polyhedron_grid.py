@@ -10,10 +10,19 @@ from tmgym.bodies.field_grid import (cache_dir, cache_key, exterior_field, load_
                                      sample_flight_points)
 from tmgym.bodies.kernel import PolyhedronModel, gravity_on, surface_function_many, surface_normal_many
 
-# A coarse grid on the shipped body keeps the build to seconds; the default resolution is measured in
-# scripts/bench_polyhedron.py and docs/benchmarks.md.
+# A coarse grid on a coarse mesh keeps the build to seconds for the structural tests; the accuracy is asserted on
+# the shipped default field of the shipped body (the session fixture ``shipped_embedded_field``), at the figures
+# the README and docs/benchmarks.md state.
 COARSE = dict(spacing=26.5, near_radius=70.0, max_height=200.0, verify_points=1500, far_margin=0.5)  # two levels
 SMOOTH = dict(COARSE, near_radius=0.0)  # the smooth field: no exact near terms
+
+#: README, "Shape models": the default field's max relative error of g "at 20,000 random points where a marker
+#: flies" (Castalia 7.2e-5, the embedded body 6.3e-5; docs/benchmarks.md, 2026-12-17 and issue #17 sections).
+README_G_ERROR = 7e-5
+#: docs/benchmarks.md, 2026-12-17: the same on the neighbouring cell a step's stages may use (Castalia 7.7e-5) ...
+DOC_NEIGHBOUR_G_ERROR = 7.7e-5
+#: ... and of the potential (Castalia 1.6e-6).
+DOC_U_ERROR = 1.6e-6
 
 
 @pytest.fixture(scope="module")
@@ -45,27 +54,56 @@ def smooth(body, cache_root):
     return body.with_field("grid", **SMOOTH)
 
 
-def test_grid_agrees_with_the_direct_sum_within_its_measured_error(body, grid):
-    err = grid.errors
-    assert err["covered_fraction"] > 0.97
-    assert 0.0 < err["g_rel_max"] < 2e-3 and err["u_rel_max"] < 1e-4
-    # an independent sample stays within the documented bound (with a margin for sampling)
-    pts = sample_flight_points(body, 3000, 200.0, 5.0, seed=99)
-    fresh = measure_error(body, grid, 0, points=pts)
-    assert fresh["g_rel_max"] < 2.0 * err["g_rel_max"]
-    # and so do a step's stages evaluated on the cell the step started in, up to PIECE_MARGIN outside it
-    assert fresh["g_rel_max_outside_neighbour"] < 2.0 * err["g_rel_max"]
+@pytest.fixture(scope="module")
+def shipped(shipped_embedded_field):
+    """(the shipped body on the direct sum, the same body on its shipped default field)."""
+    return shipped_embedded_field.with_field("direct"), shipped_embedded_field
 
 
-def test_a_piece_of_the_field_is_its_cell_within_a_margin(body, gridded):
+def test_the_shipped_default_field_has_the_documented_error(shipped):
+    """The README's figure, at 20,000 independent random flight points (seed 777, as in docs/benchmarks.md),
+    through the Body interface the simulator's callers use, against the direct sum; and the continuation below
+    the surface, the neighbouring cell and the potential at their documented figures."""
+    body, gridded = shipped
+    grid = gridded.field_grid
+    assert grid.spec == FieldGridSpec().resolved(body) and grid.spec.spacing == body.mean_radius / 64
+    assert grid.errors["g_rel_max"] <= README_G_ERROR  # what the build measured (and reports) itself
+    pts = sample_flight_points(body, 20_000, grid.spec.max_height, grid.spec.inner_depth, seed=777)
+    outside = body.surface_function(pts) > 0.0
+    _, g_direct = body.direct_field(pts[outside])
+    g_grid = gridded.acceleration(pts[outside])
+    err = np.linalg.norm(g_grid - g_direct, axis=1) / np.linalg.norm(g_direct, axis=1)
+    assert outside.sum() > 15_000 and err.max() <= README_G_ERROR and np.median(err) < 1e-5
+    fresh = measure_error(body, grid, 0, points=pts[::4])  # below the surface, the neighbouring cell, U
+    assert fresh["covered_fraction"] > 0.99
+    assert fresh["g_rel_max_inside"] <= README_G_ERROR
+    assert fresh["g_rel_max_outside_neighbour"] <= DOC_NEIGHBOUR_G_ERROR
+    assert fresh["u_rel_max"] <= DOC_U_ERROR
+
+
+def test_the_reported_error_is_the_error(body, grid, gridded):
+    """What a build reports in ``errors`` (and a user reads) is the direct sum's disagreement at its own sample."""
+    spec = grid.spec
+    pts = sample_flight_points(body, spec.verify_points, spec.max_height, spec.inner_depth)  # the build's sample
+    assert measure_error(body, grid, 0, points=pts) == grid.errors
+    covered = np.array([pk.grid_cell(grid.attach(body.arrays), *x)[0] >= 0 for x in pts])
+    outside = covered & (body.surface_function(pts) > 0.0)
+    _, g_direct = body.direct_field(pts[outside])
+    err = np.linalg.norm(gridded.acceleration(pts[outside]) - g_direct, axis=1) / np.linalg.norm(g_direct, axis=1)
+    assert err.max() == pytest.approx(grid.errors["g_rel_max_outside"], rel=1e-12)
+    assert grid.errors["covered_fraction"] == pytest.approx(covered.mean(), abs=1e-12)
+
+
+def test_a_piece_of_the_field_is_its_cell_within_a_margin(shipped):
     """grid_field_on(piece of x) is exactly grid_field at x; on a neighbouring cell within PIECE_MARGIN it is that
-    cell's formula (a different value, as accurate: checked against the direct sum); beyond the margin it is
-    the point's own cell again."""
+    cell's formula (a different value, as accurate: checked against the direct sum at the documented figure);
+    beyond the margin it is the point's own cell again."""
+    body, gridded = shipped
     p = gridded.kernel_model().poly
     h = float(p.grid_h[0])
     rng = np.random.default_rng(17)
     pts = sample_flight_points(body, 400, 30.0, 1.0, seed=23)
-    bound = 2.0 * gridded.field_grid.errors["g_rel_max"]
+    bound = DOC_NEIGHBOUR_G_ERROR
     _, g_direct = body.direct_field(pts)
     shifted = 0
     for x, gd in zip(pts, g_direct):
@@ -533,13 +571,15 @@ def test_step_piece_ends_a_step_where_its_path_leaves_the_cell(body, gridded):
     assert cut > 50
 
 
-def test_exact_near_terms_continue_the_exterior_field_below_a_facet(body, gridded):
+def test_exact_near_terms_continue_the_exterior_field_below_a_facet(shipped):
     """With exact near terms the grid stands for the exterior field continued through the facet just above a
     point (U_in + 2 pi G rho d^2): across a facet d(g.n)/dn jumps by 4 pi G rho in the true field and not in the
-    grid, and below the surface the grid agrees with that continuation (exterior_field(through="under"))."""
+    grid, and below the surface the grid agrees with that continuation (exterior_field(through="under")) at the
+    documented accuracy."""
+    body, gridded = shipped
     p = gridded.kernel_model().poly
     k = 4 * np.pi * body.arrays.g_rho
-    bound = 2.0 * gridded.field_grid.errors["g_rel_max"]
+    bound = README_G_ERROR
     d = 0.02
     checked = 0
     for f in range(0, len(body.faces), 61):
