@@ -86,7 +86,8 @@ def test_the_reported_error_is_the_error(body, grid, gridded):
     spec = grid.spec
     pts = sample_flight_points(body, spec.verify_points, spec.max_height, spec.inner_depth)  # the build's sample
     assert measure_error(body, grid, 0, points=pts) == grid.errors
-    covered = np.array([pk.grid_cell(grid.attach(body.arrays), *x)[0] >= 0 for x in pts])
+    attached = grid.attach(body.arrays)
+    covered = np.array([pk.grid_cell(attached, *x)[0] >= 0 for x in pts])
     outside = covered & (body.surface_function(pts) > 0.0)
     _, g_direct = body.direct_field(pts[outside])
     err = np.linalg.norm(gridded.acceleration(pts[outside]) - g_direct, axis=1) / np.linalg.norm(g_direct, axis=1)
@@ -471,7 +472,7 @@ def test_exterior_continuation_removes_the_jump_of_the_hessian(body):
     assert inside[0] and u_in[0] > body.direct_field(c - d * n)[0]  # U_in + 2 pi G rho d^2
 
 
-@njit
+@njit(cache=True)  # cached in the folder keyed by the hash of tmgym's compiled sources (tmgym._numba_cache)
 def _gravity_on_piece(model, piece, x, y, z):
     return gravity_on(model, piece, x, y, z)
 
