@@ -113,6 +113,14 @@ BAD_POLYHEDRON = [
     (dict(unit="mm"), "unit must be one of"),
     (dict(field="fast"), "field must be 'direct' or 'grid'"),
     (dict(grid=[1, 2]), "grid must be a dict"),
+    (dict(field="grid", grid={"spacing": 10.0, "resolution": 3}), r"grid: unknown option\(s\) \['resolution'\]"),
+    (dict(grid={"colour": 3}), "unknown option"),  # checked even on the direct field, for a later with_field
+    (dict(field="grid", grid={"spacing": "10"}), r"grid\['spacing'\] must be a real number"),
+    (dict(field="grid", grid={"max_height": True}), r"grid\['max_height'\] must be a real number"),
+    (dict(field="grid", grid={"verify_points": 1.5}), r"grid\['verify_points'\] must be an integer"),
+    (dict(field="grid", grid={"cache": "no"}), r"grid\['cache'\] must be True or False"),
+    (dict(field="grid", grid={"spacing": -4.0}), "spacing must be a finite number > 0"),  # its range, by resolved()
+    (dict(field="grid", grid={"spacing": 1e4}), "spacing must be below the bounding radius"),
     (dict(name=3), "name must be a string"),
 ]
 
@@ -122,6 +130,11 @@ def test_bad_polyhedron_parameters_are_refused_before_any_build(cube_mesh, no_co
     v, f = cube_mesh
     with pytest.raises(ValueError, match=match):
         Polyhedron(v, f, **kwargs)
+
+
+def test_from_trimesh_wants_a_mesh(no_compiled_code):
+    with pytest.raises(ValueError, match="mesh must be a trimesh.Trimesh"):
+        Polyhedron.from_trimesh("castalia.obj")
 
 
 def test_bad_embedded_and_config_parameters(no_compiled_code):

@@ -8,6 +8,7 @@ bounding-volume hierarchy of the facets.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 from pathlib import Path
@@ -21,7 +22,7 @@ from .._parallel import run_chunked
 from ..constants import G, SECONDS_PER_HOUR
 from . import _polyhedron_kernels as _pk
 from . import kernel as _k
-from .base import SIZE_RANGE_M, Body, as_flag, check_density, check_range, direction_of, rotation_rate
+from .base import SIZE_RANGE_M, Body, as_flag, as_real, check_density, check_range, direction_of, rotation_rate
 from .mesh_io import MeshError, mesh_source, read_mesh, unit_scale, validate_mesh
 
 FieldKind = Literal["direct", "grid"]
@@ -140,8 +141,9 @@ class Polyhedron(Body):
             raise ValueError(f"name must be a string or None, got {name!r}")
         if field not in ("direct", "grid"):
             raise ValueError(f"field must be 'direct' or 'grid', got {field!r}")
-        if grid is not None and not isinstance(grid, dict):
-            raise ValueError(f"grid must be a dict of FieldGridSpec options or None, got {grid!r}")
+        spec = _grid_spec(grid) if field == "grid" else None
+        if field == "direct" and grid is not None:
+            _grid_spec(grid)  # kept for a later with_field("grid"): checked now
         v, f = validate_mesh(vertices, faces, unit=unit, repair=repair, check_scale_range=check_scale,
                              warn_scale=mean_radius is None)
         if principal_axes or center:
@@ -162,6 +164,8 @@ class Polyhedron(Body):
         self.name = name
         self.field = field
         self._grid_options = dict(grid or {})
+        if spec is not None:
+            spec = spec.resolved(self)  # every option checked against the body, before anything is built
         self._arrays = build_arrays(self._vertices, self._faces, G * self.density)
         if check_self_intersection:
             pairs = _pk.self_intersections(self._arrays, 10)
@@ -169,10 +173,9 @@ class Polyhedron(Body):
                 raise MeshError(f"self-intersecting mesh: facets {pairs[0, 0]} and {pairs[0, 1]} cross"
                                 f"{' (and more)' if len(pairs) > 1 else ''}")
         self._field_grid = None
-        if field == "grid":
-            from .field_grid import FieldGridSpec, load_or_build
+        if spec is not None:
+            from .field_grid import load_or_build
 
-            spec = FieldGridSpec(**self._grid_options)
             self._field_grid = load_or_build(self, spec)
 
     # --- construction ------------------------------------------------------------------------
@@ -193,6 +196,8 @@ class Polyhedron(Body):
     @classmethod
     def from_trimesh(cls, mesh: trimesh.Trimesh, **kwargs) -> "Polyhedron":
         """From a ``trimesh.Trimesh`` (its vertices in ``unit``, default metres)."""
+        if not isinstance(mesh, trimesh.Trimesh):
+            raise ValueError(f"mesh must be a trimesh.Trimesh, got {type(mesh).__name__}")
         return cls(np.asarray(mesh.vertices), np.asarray(mesh.faces), **kwargs)
 
     def with_field(self, field: FieldKind, **grid) -> "Polyhedron":
@@ -208,12 +213,13 @@ class Polyhedron(Body):
         if field not in ("direct", "grid"):
             raise ValueError(f"field must be 'direct' or 'grid', got {field!r}")
         new.field = field
-        new._grid_options = dict(grid) if grid else dict(self._grid_options)  # FieldGridSpec checks each option
+        new._grid_options = dict(grid) if grid else dict(self._grid_options)
+        spec = _grid_spec(new._grid_options)
         new._field_grid = None
         if field == "grid":
-            from .field_grid import FieldGridSpec, load_or_build
+            from .field_grid import load_or_build
 
-            new._field_grid = load_or_build(new, FieldGridSpec(**new._grid_options))
+            new._field_grid = load_or_build(new, spec)
         return new
 
     # --- the mesh ----------------------------------------------------------------------------
@@ -308,6 +314,30 @@ class Polyhedron(Body):
         if not np.all(np.isfinite(pts)):
             raise ValueError("some rays from the origin miss the mesh; is the origin outside the body?")
         return pts.reshape(d.shape), nrm.reshape(d.shape)
+
+
+def _grid_spec(options: dict | None):
+    """A FieldGridSpec from the ``grid`` options; ValueError naming an unknown option or a value of the wrong kind
+    (its ranges are checked by ``FieldGridSpec.resolved``)."""
+    from .field_grid import FieldGridSpec
+
+    if options is None:
+        options = {}
+    if not isinstance(options, dict):
+        raise ValueError(f"grid must be a dict of FieldGridSpec options or None, got {options!r}")
+    known = [f.name for f in dataclasses.fields(FieldGridSpec)]
+    unknown = sorted(set(options) - set(known), key=str)
+    if unknown:
+        raise ValueError(f"grid: unknown option(s) {unknown}; FieldGridSpec takes {known}")
+    for key, val in options.items():
+        if key == "cache":
+            as_flag(val, "grid['cache']")
+        elif key == "verify_points":
+            if isinstance(val, bool) or not isinstance(val, (int, np.integer)):
+                raise ValueError(f"grid['verify_points'] must be an integer >= 0, got {val!r}")
+        elif val is not None or key == "far_growth":
+            as_real(val, f"grid[{key!r}]")
+    return FieldGridSpec(**options)
 
 
 def _signed_volume(v: np.ndarray, f: np.ndarray) -> float:
