@@ -4,7 +4,13 @@ For a settled marker
     reward = -(time_weight * settling_time / time_scale_s + miss_weight * miss / miss_scale_m),
 with miss the distance along the surface from the rest point to the target site
 (:func:`tmgym.bodies.geodesy.surface_distance`). An escape, a time-out or a release point
-inside the body scores -escape_penalty, -timeout_penalty or -invalid_penalty.
+inside the body scores -escape_penalty, -timeout_penalty or -invalid_penalty. A trajectory cut by
+the simulator's compute budget (status "budget": its integration steps, impacts or slide steps
+spent, see :mod:`tmgym.sim.engine`) is scored like a time-out, -timeout_penalty: in both the marker
+had not settled when the simulation stopped.
+
+Status codes 0-3 are the simulator's (:data:`tmgym.sim.engine.STATUS_NAMES`); INVALID (4) is the
+environment's own, for a release it refused to simulate.
 """
 
 from __future__ import annotations
@@ -13,8 +19,8 @@ import numpy as np
 
 from .config import RewardConfig
 
-SETTLED, ESCAPED, TIMEOUT, INVALID = 0, 1, 2, 3
-STATUS_NAMES = np.array(["settled", "escaped", "timeout", "invalid"], dtype=object)
+SETTLED, ESCAPED, TIMEOUT, BUDGET, INVALID = 0, 1, 2, 3, 4
+STATUS_NAMES = np.array(["settled", "escaped", "timeout", "budget", "invalid"], dtype=object)
 
 
 def reward(status_code: np.ndarray, settling_time_s: np.ndarray, miss_m: np.ndarray,
@@ -27,6 +33,7 @@ def reward(status_code: np.ndarray, settling_time_s: np.ndarray, miss_m: np.ndar
         time_cost[settled] = cfg.time_weight * settling_time_s[settled] / cfg.time_scale_s
         miss_cost[settled] = cfg.miss_weight * miss_m[settled] / cfg.miss_scale_m
     penalty_of = np.zeros(len(STATUS_NAMES))  # by status code; 0 for a settled marker
-    penalty_of[[ESCAPED, TIMEOUT, INVALID]] = cfg.escape_penalty, cfg.timeout_penalty, cfg.invalid_penalty
+    penalty_of[[ESCAPED, TIMEOUT, BUDGET, INVALID]] = (cfg.escape_penalty, cfg.timeout_penalty, cfg.timeout_penalty,
+                                                       cfg.invalid_penalty)
     penalty = penalty_of[status_code]
     return -(time_cost + miss_cost + penalty), time_cost, miss_cost

@@ -11,18 +11,36 @@ Phases of one trajectory
    before its path leaves that piece.
 2. Impact: the first zero of the body's surface function along the step's dense output is
    bracketed and bisected on the interpolant, then polished by Newton iterations on *exact*
-   re-integrations from the step start, so the impact state carries the full integrator accuracy
-   (|distance to surface| < ``impact_tolerance``). The rebound is eq. (4) with the local outward
-   normal, plus an optional Coulomb friction impulse (tangential impulse <= mu x normal impulse).
+   re-integrations from the step start; where Newton stalls (a grazing crossing, v_n ~ 0) a
+   bisection on exact re-integrations finishes it, so every impact state carries the full
+   integrator accuracy (|distance to surface| < ``impact_tolerance``). If no exact re-integration
+   is inside the body (the interpolant dipped in, the path did not), the step is retried at half
+   length. The rebound is eq. (4) with the local outward normal, plus an optional Coulomb
+   friction impulse (tangential impulse <= mu x normal impulse). The marker is then lifted just
+   outside the surface (along the normal of the facet it is nearest to, again if a concave
+   crease leaves it inside another facet).
 3. Settling (the paper's rule): after each rebound the expected apex h_r = v_n'^2 / (2 g_n), with
    g_n the effective gravity along -n at the impact point. Once h_r < scale_height the marker is
    trapped: settling time = impact time + the geometric series of the remaining hops,
-   2 v_n' / (g_n (1 - e)). With friction mu > 0 the remaining hops' impulses brake the tangential
-   speed, then the marker slides on the surface under Coulomb friction until at rest; that time
-   and distance are added.
+   2 v_n' / (g_n (1 - e)). Where g_n <= 0 (the centrifugal force outweighs gravity along n, e.g.
+   on a fast rotator) the rule cannot fire, and a marker skimming the surface is held on it only
+   by the Coriolis force of its own motion; there the same rule uses the full normal
+   acceleration a_n = g_n - 2 omega (v' x z) . n of the rebound velocity v' (without this a
+   Coriolis-pressed marker chatters with ever smaller hops until a budget is spent).
+   With friction mu > 0 the remaining hops' impulses brake the tangential speed, then the marker
+   slides on the surface under Coulomb friction until at rest: its speed falls below 1e-7 m/s
+   where static friction holds it on its facet, or (a concave crease or pit, where several facets
+   hold it and a single facet's rule never does) it has restarted from rest 8 times within 1 mm.
+   That time and distance are added. The status is "settled" only if the marker is at rest by
+   these rules no later than ``max_time`` (settling_time <= max_time always).
 4. Other endings: escape (beyond ``escape_radius`` with positive two-body energy in the inertial
-   frame, so in the point-mass limit it never returns), time-out (simulated time reaches
-   ``max_time``, or the step budget ``max_steps`` is spent).
+   frame, so in the point-mass limit it never returns); time-out (simulated time reaches
+   ``max_time``: in flight, in the tail of hops (the settling time would pass max_time) or in a
+   slide still moving at max_time); budget (the trajectory's compute budget is spent: ``max_steps``
+   integration steps, accepted and rejected, ``max_impacts`` impacts, or ``max_slide_steps`` steps
+   of one slide). Budgets are counts, so results never depend on the machine; they bound the wall
+   time of any release (docs/benchmarks.md gives the cost per step, impact and slide step).
+   Unsettled trajectories report the last simulated state, NaN settling time.
 """
 
 from __future__ import annotations
@@ -40,11 +58,16 @@ from .integrator import derivative_on, dopri5_step, hermite_position
 SETTLED = 0
 ESCAPED = 1
 TIMEOUT = 2
-STATUS_NAMES = ("settled", "escaped", "timeout")
+BUDGET = 3
+STATUS_NAMES = ("settled", "escaped", "timeout", "budget")
 
 IMPACT_FIELDS = 13  # time, point(3), velocity_in(3), velocity_out(3), normal(3)
 TRAJ_FIELDS = 7  # time, state(6)
 _DENSE_SAMPLES = 4  # points per step, step end included, for crossing detection and trajectories
+_LIFTS = 16  # lifts off the surface after a rebound, at most (the first always; more only in a concave crease)
+_REST_SPEED = 1e-7  # m/s: a sliding marker slower than this is at rest if friction holds it
+_CREASE_RESTARTS = 8  # restarts from rest within _CREASE_RADIUS that make a crease (or pit) hold the marker
+_CREASE_RADIUS = 1e-3  # m
 
 
 class SimParams(NamedTuple):
@@ -58,6 +81,7 @@ class SimParams(NamedTuple):
     escape_radius: float
     impact_tolerance: float
     max_steps: int
+    max_impacts: int
     max_slide_steps: int
 
 
@@ -76,6 +100,7 @@ class Outputs(NamedTuple):
     sliding_time: np.ndarray  # (N,)
     sliding_distance: np.ndarray  # (N,)
     n_steps: np.ndarray  # (N,) int64
+    n_slide_steps: np.ndarray  # (N,) int64
     impacts: np.ndarray  # (N, K, 13)
     trajectory_points: np.ndarray  # (N, M, 7); M = 0 when not recorded
     trajectory_length: np.ndarray  # (N,) int64
@@ -97,12 +122,15 @@ def _record_point(out, i: int, t: float, x: float, y: float, z: float, vx: float
 
 
 @njit(cache=True, nogil=True)
-def _locate_impact(model, piece, y0, f0, y1, f1, h, s_lo, s_hi, p, k, tmp, ycross, fcross):
-    """Step fraction and exact state (ycross, fcross) of the first crossing in (s_lo, s_hi].
+def _locate_impact(model, piece, y0, f0, y1, f1, g1, h, s_lo, s_hi, p, k, tmp, ycross, fcross):
+    """Step length to the first crossing in (s_lo, s_hi] of the step, with its exact state in (ycross, fcross).
 
     The Illinois variant of regula falsi on the dense output (superlinear; a bisection step whenever
-    it stalls) brackets the root; Newton on exact re-integrations from y0 then polishes it. Returns
-    the step length to the crossing.
+    it stalls) brackets the root; Newton on exact re-integrations from y0 then polishes it, and where
+    Newton stalls (v_n ~ 0 at a grazing crossing) bisection on exact re-integrations between the
+    longest step known to end outside and the shortest known to end inside finishes it. Returns -1
+    when no exact re-integration ends inside (the dense output dipped in, the path did not).
+    g1 is the surface function at the step's end y1.
     """
     speed = math.sqrt(y0[3] ** 2 + y0[4] ** 2 + y0[5] ** 2) + math.sqrt(y1[3] ** 2 + y1[4] ** 2 + y1[5] ** 2)
     qx, qy, qz = hermite_position(y0, f0, y1, f1, h, s_lo)
@@ -137,31 +165,64 @@ def _locate_impact(model, piece, y0, f0, y1, f1, h, s_lo, s_hi, p, k, tmp, ycros
     else:
         s_new = 0.5 * (s_lo + s_hi)
     hc = s_new * h
+    h_out = 0.0  # a step length whose exact end is outside (y0 is)
+    h_in = h if g1 <= 0.0 else -1.0  # one whose exact end is inside or on the surface; -1: none known yet
     for _ in range(8):
         dopri5_step(model, piece, y0, f0, hc, k, tmp, ycross, fcross, p.rtol, p.atol)
         d = surface_distance(model, ycross[0], ycross[1], ycross[2])
         if abs(d) < p.impact_tolerance:
-            break
+            return hc
+        if d > 0.0:
+            if hc > h_out and (h_in < 0.0 or hc < h_in):
+                h_out = hc
+        elif h_in < 0.0 or hc < h_in:
+            h_in = hc
         nx, ny, nz = surface_normal(model, ycross[0], ycross[1], ycross[2])
         vn = nx * ycross[3] + ny * ycross[4] + nz * ycross[5]
         if vn > -1e-12:
             break
         hc = min(max(hc - d / vn, 0.0), h)
-    return hc
+    if h_in < 0.0:
+        return -1.0
+    for _ in range(64):
+        hc = 0.5 * (h_out + h_in)
+        if not (h_out < hc < h_in):
+            break
+        dopri5_step(model, piece, y0, f0, hc, k, tmp, ycross, fcross, p.rtol, p.atol)
+        d = surface_distance(model, ycross[0], ycross[1], ycross[2])
+        if abs(d) < p.impact_tolerance:
+            return hc
+        if d > 0.0:
+            h_out = hc
+        else:
+            h_in = hc
+    # The bracket is down to rounding: its inside end is the crossing.
+    dopri5_step(model, piece, y0, f0, h_in, k, tmp, ycross, fcross, p.rtol, p.atol)
+    return h_in
 
 
 @njit(cache=True, nogil=True)
 def _slide(model, i, p, mu, pos, vel, t, out):
-    """Coulomb sliding on the surface until at rest; returns (time, distance, end time).
+    """Coulomb sliding on the surface from time t until at rest, ``max_time`` or the slide budget.
 
-    The marker stays on the surface: each explicit step moves it in the tangent plane under the
-    tangential part of gravity + centrifugal + Coriolis and kinetic friction mu N (N the normal
-    load), then projects it back onto the surface. A stop inside a step is resolved exactly; the
-    slide ends when the marker is at rest and static friction holds it (|a_t| <= mu N).
+    Returns (sliding time, distance, end time, code, steps) with code SETTLED (at rest), TIMEOUT (still
+    moving at max_time) or BUDGET (``max_slide_steps`` spent). The marker stays on the surface: each
+    explicit step moves it in the tangent plane under the tangential part of gravity + centrifugal +
+    Coriolis and kinetic friction mu N (N the normal load), then projects it back onto the surface. A stop
+    inside a step is resolved exactly; the marker is at rest when slower than _REST_SPEED and static
+    friction holds it on its facet (|a_t| <= mu N), or when it has had to restart from rest
+    _CREASE_RESTARTS times within _CREASE_RADIUS: a concave crease or pit, where each facet alone would
+    let it slide into the next one and back, holds it.
     """
     w = model.omega
     t0 = t
     dist = 0.0
+    code = BUDGET
+    steps = 0
+    restarts = 0
+    ax0 = pos[0]
+    ay0 = pos[1]
+    az0 = pos[2]
     for _ in range(p.max_slide_steps):
         nx, ny, nz = surface_normal(model, pos[0], pos[1], pos[2])
         gx, gy, gz = gravity(model, pos[0], pos[1], pos[2])
@@ -180,16 +241,33 @@ def _slide(model, i, p, mu, pos, vel, t, out):
         vel[2] -= vn * nz
         speed = math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
         fric = mu * normal_force
-        if speed < 1e-7:
+        if speed < _REST_SPEED:
             if at <= fric or normal_force == 0.0:
+                code = SETTLED
                 break
             speed = 0.0
-        if t - t0 > p.max_time:
+            # a restart from rest: the facet does not hold the marker; count restarts near the first one
+            if restarts > 0 and (pos[0] - ax0) ** 2 + (pos[1] - ay0) ** 2 + (pos[2] - az0) ** 2 <= _CREASE_RADIUS ** 2:
+                restarts += 1
+            else:
+                restarts = 1
+                ax0 = pos[0]
+                ay0 = pos[1]
+                az0 = pos[2]
+            if restarts >= _CREASE_RESTARTS:
+                vel[0] = 0.0
+                vel[1] = 0.0
+                vel[2] = 0.0
+                code = SETTLED
+                break
+        if t >= p.max_time:
+            code = TIMEOUT
             break
+        steps += 1
         # Step: resolve the stop with ~50 steps and move at most 1 cm per step.
         decel = fric + at + 1e-15
         dt = min(1.0, max(speed, 1e-4) / decel / 50.0, 0.01 / max(speed, 1e-9))
-        dt = max(dt, 1e-3)
+        dt = min(max(dt, 1e-3), p.max_time - t)
         if speed > 0.0:
             fx = -fric * vel[0] / speed
             fy = -fric * vel[1] / speed
@@ -232,7 +310,7 @@ def _slide(model, i, p, mu, pos, vel, t, out):
         pos[2] -= d * mz2
         if out.trajectory_points.shape[1] > 0:
             _record_point(out, i, t, pos[0], pos[1], pos[2], vel[0], vel[1], vel[2])
-    return t - t0, dist, t
+    return t - t0, dist, t, code, steps
 
 
 @njit(cache=True, nogil=True)
@@ -257,6 +335,7 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
     h = min(10.0, p.max_step)
     n_imp = 0
     steps = 0
+    slide_steps = 0
     status = TIMEOUT
     settle_t = math.nan
     slide_t = 0.0
@@ -273,8 +352,11 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
     g0 = surface_function(model, y0[0], y0[1], y0[2])
     rejected = False
     while True:
-        if steps >= p.max_steps or t >= p.max_time:
+        if t >= p.max_time:
             status = TIMEOUT
+            break
+        if steps >= p.max_steps:
+            status = BUDGET
             break
         h = min(h, p.max_step, p.max_time - t)
         h_want = h
@@ -311,7 +393,11 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
                     break
                 s_lo = s
         if s_hi > 0.0:
-            hc = _locate_impact(model, piece, y0, f0, y1, f1, h, s_lo, s_hi, p, k, tmp, yc, fc)
+            hc = _locate_impact(model, piece, y0, f0, y1, f1, g1, h, s_lo, s_hi, p, k, tmp, yc, fc)
+            if hc < 0.0:  # the dense output dipped into the body, the exact path did not: a shorter step resolves it
+                h *= 0.5
+                rejected = True
+                continue
             t_hit = t + hc
             if record:
                 for m in range(1, _DENSE_SAMPLES):
@@ -364,6 +450,8 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
             # Effective gravity along -n at the impact point, and the expected rebound apex.
             gx, gy, gz = gravity(model, yc[0], yc[1], yc[2])
             gn = -((gx + w * w * yc[0]) * nx + (gy + w * w * yc[1]) * ny + gz * nz)
+            if gn <= 0.0:  # only the Coriolis force of the rebound can press the marker onto the surface here
+                gn -= 2.0 * w * (oy * nx - ox * ny)
             for j in range(3):
                 y0[j] = yc[j]
             y0[3] = ox
@@ -373,8 +461,11 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
             if record:
                 _record_point(out, i, t, y0[0], y0[1], y0[2], ox, oy, oz)
             if gn > 0.0 and vn_out * vn_out / (2.0 * gn) < p.scale_height:
-                status = SETTLED
                 tail = 2.0 * vn_out / (gn * (1.0 - e)) if e < 1.0 else 0.0
+                if t + tail > p.max_time:  # the hops would outlast the time limit
+                    status = TIMEOUT
+                    break
+                status = SETTLED
                 settle_t = t + tail
                 if mu > 0.0:
                     # The tail's normal impulses (1+e) v_n' / (1-e) brake the tangential speed.
@@ -385,19 +476,33 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
                     y0[3] = vtx * scale
                     y0[4] = vty * scale
                     y0[5] = vtz * scale
-                    slide_t, slide_d, t_end = _slide(model, i, p, mu, y0[0:3], y0[3:6], settle_t, out)
-                    settle_t = t_end
+                    slide_t, slide_d, t_end, status, slide_steps = _slide(model, i, p, mu, y0[0:3], y0[3:6],
+                                                                          settle_t, out)
+                    settle_t = t_end if status == SETTLED else math.nan
+                    t = t_end
                     vt_final = math.sqrt(y0[3] ** 2 + y0[4] ** 2 + y0[5] ** 2)
                 else:
                     vt_final = vt
-                t = settle_t
+                    t = settle_t
                 break
-            # Lift the marker to the outside of the surface (by at most the impact tolerance) and fly on.
+            if n_imp >= p.max_impacts:
+                status = BUDGET
+                break
+            # Lift the marker to the outside of the surface (by at most the impact tolerance) and fly on; in a
+            # concave crease that can leave it inside the neighbouring facet: lift again along that one's normal.
             d = surface_distance(model, yc[0], yc[1], yc[2])
             push = max(-d, 0.0) + 1e-9
             y0[0] += push * nx
             y0[1] += push * ny
             y0[2] += push * nz
+            for _ in range(_LIFTS - 1):
+                d = surface_distance(model, y0[0], y0[1], y0[2])
+                if d > 0.0:
+                    break
+                lx, ly, lz = surface_normal(model, y0[0], y0[1], y0[2])
+                y0[0] += (1e-9 - d) * lx
+                y0[1] += (1e-9 - d) * ly
+                y0[2] += (1e-9 - d) * lz
             piece = field_piece(model, y0[0], y0[1], y0[2])
             derivative_on(model, piece, y0, f0)
             g0 = surface_function(model, y0[0], y0[1], y0[2])
@@ -445,6 +550,7 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
     out.sliding_time[i] = slide_t
     out.sliding_distance[i] = slide_d
     out.n_steps[i] = steps
+    out.n_slide_steps[i] = slide_steps
 
 
 @njit(cache=True, nogil=True)

@@ -32,11 +32,19 @@ class Impact(NamedTuple):
 class SimulationResult:
     """Outcome of one release (all vectors in the body-fixed frame, SI units).
 
+    ``status`` is "settled" (at rest by the settling rule no later than ``max_time``), "escaped",
+    "timeout" (the simulated time reached ``max_time``: in flight, within the tail of hops, or in a
+    slide still moving) or "budget" (a compute budget was spent: ``max_steps``, ``max_impacts`` or
+    ``max_slide_steps``); see :mod:`tmgym.sim.engine`.
     ``settling_time`` (s) is the paper's: time of the last simulated impact plus the geometric
-    series of the remaining hops (plus the sliding time when friction is on); NaN unless settled.
+    series of the remaining hops (plus the sliding time when friction is on); NaN unless settled,
+    and never later than ``max_time``.
     ``final_position`` is the rest point when settled (the last impact point without friction),
-    otherwise the last state. ``final_tangential_speed`` is the tangential speed the marker still
-    has there (zero after a friction slide has come to rest).
+    otherwise the last simulated state (the last rebound when the tail of hops would outlast
+    ``max_time``; the slide's state where a slide was cut). ``final_tangential_speed`` is the
+    tangential speed the marker has there (zero after a friction slide has come to rest; NaN when
+    it ended in flight). ``n_steps`` counts integration steps (accepted and rejected),
+    ``n_slide_steps`` the steps of the final slide.
     """
 
     status: str
@@ -51,6 +59,7 @@ class SimulationResult:
     sliding_time: float
     sliding_distance: float
     n_steps: int
+    n_slide_steps: int
     impact_table: np.ndarray = field(repr=False)
     trajectory: tuple[np.ndarray, np.ndarray] | None = field(default=None, repr=False)
 
@@ -75,6 +84,7 @@ class SimulationResult:
             sliding_time=float(out.sliding_time[i]),
             sliding_distance=float(out.sliding_distance[i]),
             n_steps=int(out.n_steps[i]),
+            n_slide_steps=int(out.n_slide_steps[i]),
             impact_table=out.impacts[i, : min(int(out.n_impacts[i]), out.impacts.shape[1])].copy(),
             trajectory=_trajectory(out.trajectory_points, out.trajectory_length, i) if with_trajectory else None,
         )
@@ -109,6 +119,7 @@ class BatchResult:
     sliding_time: np.ndarray
     sliding_distance: np.ndarray
     n_steps: np.ndarray
+    n_slide_steps: np.ndarray
     impacts: np.ndarray = field(repr=False)
     trajectory_points: np.ndarray | None = field(default=None, repr=False)
     trajectory_length: np.ndarray | None = field(default=None, repr=False)
@@ -118,7 +129,7 @@ class BatchResult:
 
     @property
     def status(self) -> np.ndarray:
-        """(N,) status names: "settled", "escaped" or "timeout"."""
+        """(N,) status names: "settled", "escaped", "timeout" or "budget" (see :class:`SimulationResult`)."""
         return _STATUS[self.status_code]
 
     @property
@@ -139,7 +150,7 @@ class BatchResult:
             final_position=out.final_position, final_velocity=out.final_velocity,
             final_tangential_speed=out.final_tangential_speed, final_time=out.final_time,
             sliding_time=out.sliding_time, sliding_distance=out.sliding_distance, n_steps=out.n_steps,
-            impacts=out.impacts,
+            n_slide_steps=out.n_slide_steps, impacts=out.impacts,
             trajectory_points=out.trajectory_points if with_trajectory else None,
             trajectory_length=out.trajectory_length if with_trajectory else None,
         )
@@ -165,7 +176,8 @@ class BatchResult:
                                        "n_impacts": self.n_impacts, "first_impact_time": self.first_impact_time,
                                        "final_tangential_speed": self.final_tangential_speed,
                                        "final_time": self.final_time, "sliding_time": self.sliding_time,
-                                       "sliding_distance": self.sliding_distance, "n_steps": self.n_steps}
+                                       "sliding_distance": self.sliding_distance, "n_steps": self.n_steps,
+                                       "n_slide_steps": self.n_slide_steps}
         for name in ("first_impact", "final_position", "final_velocity"):
             arr = getattr(self, name)
             for j, ax in enumerate("xyz"):

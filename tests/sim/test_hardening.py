@@ -1,0 +1,364 @@
+"""Issue #17 (engine): the reproducers of every hang, crash and silent wrong answer, and the budgets.
+
+Each case asserts the numbers against something independent of the engine: a quadrature of the ellipsoid's
+defining integrals, energy conservation with scipy's elliptic integrals, the exact distance to a sphere, the
+settling rule recomputed from the impact record, a static-equilibrium check of the rest point.
+"""
+
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy import integrate, optimize
+from scipy.special import elliprd, elliprf
+
+from tmgym.bodies import Ellipsoid, Polyhedron, embedded_irregular
+from tmgym.sim import simulate, simulate_batch
+
+SHAPES = Path(__file__).resolve().parents[2].parent / "shared" / "shapes"
+
+
+def _shape(name: str) -> Path:
+    p = SHAPES / name
+    if not p.is_file():
+        if os.environ.get("CI"):
+            pytest.fail(f"shape model {p} is missing (CI is set, so this test may not be skipped)")
+        pytest.skip(f"shape model {p} not available")
+    return p
+
+
+@pytest.fixture(scope="module")
+def nominal():
+    return Ellipsoid.nominal()
+
+
+# --- the crash: gravity just below the surface of a flattened ellipsoid ----------------------------------------
+
+def _quadrature_gravity(axes, gm, p, lam):
+    """g_i = -3/2 GM x_i int_lam^inf du / ((a_i^2 + u) Delta(u)) (MacMillan), by scipy quadrature."""
+    a2 = np.asarray(axes, dtype=float) ** 2
+
+    def integrand(u, s):
+        return 1.0 / ((s + u) * math.sqrt(np.prod(a2 + u)))
+
+    return np.array([-1.5 * gm * p[i] * integrate.quad(integrand, lam, np.inf, args=(a2[i],), epsabs=0.0,
+                                                       epsrel=1e-12, limit=200)[0] for i in range(3)])
+
+
+def _largest_root(axes, p):
+    """The largest root lambda > -c^2 of sum x_i^2 / (a_i^2 + lambda) = 1 (brentq), or -c^2 if there is none."""
+    a2 = np.asarray(axes, dtype=float) ** 2
+    f = lambda u: float(np.sum(p * p / (a2 + u)) - 1.0)  # noqa: E731
+    lo = -a2[2] * (1.0 - 1e-15)
+    if f(lo) <= 0.0:
+        return -a2[2]
+    return optimize.brentq(f, lo, 1e3 * a2[0] + p @ p, xtol=1e-12, rtol=1e-15)
+
+
+def test_gravity_of_flattened_ellipsoid_below_its_surface():
+    """Ellipsoid((1000, 100, 10)).acceleration([999, 0, 0]) was a ZeroDivisionError (issue #17)."""
+    axes = (1000.0, 100.0, 10.0)
+    body = Ellipsoid(axes, rotation_period=None)
+    c2 = axes[2] ** 2
+    points = np.array([
+        [999.0, 0.0, 0.0],  # on the focal ellipse, below the tip: the interior field
+        [600.0, 50.0, 0.0],  # likewise, off the axis
+        [600.0, 50.0, 0.1],  # inside the lens around the focal ellipse (C < 0.01 c^2)
+        [999.99, 0.0, 0.0],  # 1 cm below the tip: the continued exterior field (lambda = -20 m^2)
+        [0.0, 0.0, 9.5],  # 0.5 m below the pole: continued
+        [500.0, 40.0, 7.0],  # just below the surface, off every axis: continued
+        [1000.0, 0.0, 0.0],  # the tip
+        [1001.0, 0.0, 0.0],  # outside
+        [300.0, 90.0, 5.0],  # outside
+    ])
+    for p in points:
+        lam = _largest_root(axes, p)
+        if c2 + lam < 0.01 * c2:
+            lam = 0.0  # the documented lens: the true interior field
+        want = _quadrature_gravity(axes, body.gm, p, lam)
+        got = body.acceleration(p)
+        np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-12 * np.linalg.norm(want), err_msg=str(p))
+    # the nominal (prolate, b = c) body's focal segment, where the continuation diverges
+    nominal = Ellipsoid.nominal()
+    p = np.array([300.0, 0.0, 0.0])
+    np.testing.assert_allclose(nominal.acceleration(p), _quadrature_gravity(nominal.semi_axes, nominal.gm, p, 0.0),
+                               rtol=1e-9)
+    # finite everywhere in and on the body, the equatorial plane and the axes included
+    g = np.linspace(-1.0, 1.0, 21)
+    grid = np.stack(np.meshgrid(g * 1000.0, g * 100.0, np.r_[g * 10.0, 0.0]), -1).reshape(-1, 3)
+    assert np.all(np.isfinite(body.acceleration(grid))) and np.all(np.isfinite(body.potential(grid)))
+    assert np.all(np.isfinite(body.normal(grid)))
+
+
+def test_release_onto_the_tip_of_a_flattened_ellipsoid():
+    """simulate(b, [1160, 0, 0], [-0.01, 0, 0]) failed the whole batch with a ZeroDivisionError (issue #17)."""
+    axes = (1000.0, 100.0, 10.0)
+    body = Ellipsoid(axes, rotation_period=None)
+    x0, v0 = 1160.0, 0.01
+    r = simulate(body, [x0, 0.0, 0.0], [-v0, 0.0, 0.0])
+    assert r.status == "settled"
+    first = r.impacts[0]
+    assert abs(first.point[0] - 1000.0) < 1e-9 and first.point[1] == 0.0 and first.point[2] == 0.0
+
+    def potential(x):  # on the x axis lambda = x^2 - a^2 exactly (scipy's Carlson integrals)
+        a2, b2, c2 = (s * s for s in axes)
+        lam = x * x - a2
+        big_a, big_b, big_c = a2 + lam, b2 + lam, c2 + lam
+        return body.gm * (1.5 * elliprf(big_a, big_b, big_c) - 0.5 * x * x * elliprd(big_b, big_c, big_a))
+
+    v_impact = math.sqrt(v0**2 + 2.0 * (potential(1000.0) - potential(x0)))
+    assert -first.velocity_in[0] == pytest.approx(v_impact, rel=1e-8)
+    batch = simulate_batch(body, [[x0, 0.0, 0.0], [0.0, 0.0, 60.0]], [[-v0, 0.0, 0.0], [0.0, 0.0, -0.01]])
+    assert list(batch.status) == ["settled", "settled"]
+    np.testing.assert_array_equal(batch.first_impact[0], r.first_impact)
+
+
+def test_normal_and_distance_at_the_centre():
+    """body.normal([0, 0, 0]) was a ZeroDivisionError; the nearest surface point to the centre is (0, 0, c)."""
+    body = Ellipsoid((500.0, 300.0, 200.0))
+    np.testing.assert_array_equal(body.normal([0.0, 0.0, 0.0]), [0.0, 0.0, 1.0])
+    assert body.surface_function([0.0, 0.0, 0.0]) == pytest.approx(-200.0)
+
+
+# --- grazing impacts: located to the impact tolerance ---------------------------------------------------------
+
+GRAZING = [  # near-tangential releases on a 3138.5 m sphere whose first impact the old engine put 0.07-0.5 mm off
+    ([-2262.076188806929, 1918.1647595938093, 1026.5598836481083], [1.1411662089560728, -0.10026628667391671,
+                                                                     2.7019652823599642]),
+    ([2757.5548765107246, 1385.597993718236, 571.120622956069], [-1.2131536991666447, 1.5918786493481043,
+                                                                  1.9953964733800023]),
+    ([-2737.1888214450873, -43.35243759093896, 1534.9552233240327], [-1.1428340149195215, -1.3523003487134844,
+                                                                      -2.076119087690506]),
+    ([538.495922469886, -2115.2551798918525, 2255.1911676829454], [1.9247125693912803, 1.6668744348439117,
+                                                                    1.1038597997066202]),
+    ([-234.0903451560526, 2420.7151695708585, -1983.8117827439607], [0.9736318373027296, 1.7849124655995805,
+                                                                      2.0631162282795983]),
+]
+
+
+def test_grazing_impacts_are_located_to_the_impact_tolerance():
+    radius = 3138.497951839685
+    body = Ellipsoid((radius,) * 3, density=2880.6, rotation_period=70940.4)
+    pos = np.array([p for p, _ in GRAZING])
+    vel = np.array([v for _, v in GRAZING])
+    r = simulate_batch(body, pos, vel, 0.0, max_time=20_000.0, max_recorded_impacts=8)
+    assert np.all(r.n_impacts >= 1)
+    for i in range(len(r)):
+        for imp in r[i].impacts:  # on a sphere the distance to the surface is |p| - R, exactly
+            assert abs(np.linalg.norm(imp.point) - radius) < 1e-9
+
+
+# --- hangs ----------------------------------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def fast_castalia():
+    return Polyhedron.from_file(_shape("castalia.obj"), unit="km", rotation_period=7200.0)
+
+
+def test_coriolis_pressed_chatter_on_castalia_settles(fast_castalia):
+    """Castalia at a 2 h period, e = 0.456: the marker skimmed a facet where the centrifugal force outweighs gravity
+    (g_n < 0), pressed on by the Coriolis force alone; 1,499 impacts in 9.5 s and minutes of wall time before
+    (issue #17). The settling rule now uses the full normal acceleration there."""
+    body = fast_castalia
+    e = 0.4561717020509975
+    r = simulate(body, [628.369656868334, 199.9485867692138, -111.35819173103233],
+                 [0.20206610696406796, -0.3099573200973947, -0.1341257391506935], restitution=e)
+    assert r.status == "settled" and r.n_impacts < 50
+    last = r.impacts[-1]
+    n, v = last.normal, last.velocity_out
+    g_n = -n @ body.effective_gravity(last.point)
+    w = body.omega
+    coriolis = np.array([2.0 * w * v[1], -2.0 * w * v[0], 0.0])
+    a_n = g_n - n @ coriolis
+    vn = n @ v
+    assert g_n <= 0.0 < a_n and vn**2 / (2.0 * a_n) < 0.02
+    assert r.settling_time == pytest.approx(last.time + 2.0 * vn / (a_n * (1.0 - e)), rel=1e-12)
+    for imp in r.impacts[:-1]:  # no earlier rebound passed either form of the rule
+        gn = -imp.normal @ body.effective_gravity(imp.point)
+        vo = imp.velocity_out
+        an = gn if gn > 0.0 else gn - imp.normal @ np.array([2.0 * w * vo[1], -2.0 * w * vo[0], 0.0])
+        assert an <= 0.0 or (imp.normal @ vo) ** 2 / (2.0 * an) >= 0.02
+
+
+def test_slide_into_a_crease_of_the_embedded_body_comes_to_rest():
+    """Friction 0.37, e = 0.82: the slide jittered between two facets of a V-shaped crease for 1e6 steps (60 s)
+    and was then reported settled (issue #17). The two facets hold the marker together: check that by statics."""
+    body = embedded_irregular()
+    mu = 0.3703420164858589
+    r = simulate(body, [81.50987277697135, -295.011053815744, 179.52145514342726],
+                 [-0.029993135431483672, 0.016056465520905464, -0.024856567508073156],
+                 restitution=0.8212148883510192, friction=mu)
+    assert r.status == "settled" and r.n_slide_steps < 2000 and r.final_tangential_speed == 0.0
+    assert r.settling_time <= 86_400.0
+    p = r.final_position
+    assert abs(body.surface_function(p)) < 1e-6
+    # the facets meeting at the rest point
+    normals = np.unique(np.round([imp.normal for imp in r.impacts[-6:]], 12), axis=0)
+    assert len(normals) == 2
+    n_a, n_b = normals
+    a = body.effective_gravity(p)
+    for n in (n_a, n_b):  # each alone would let it slide: |a_t| > mu N
+        an = a @ n
+        assert an < 0.0 and np.linalg.norm(a - an * n) > mu * -an
+    # together they hold it: -a = N_a n_a + N_b n_b + f, N >= 0, f along the crease, |f| <= mu (N_a + N_b)
+    edge = np.cross(n_a, n_b)
+    edge /= np.linalg.norm(edge)
+    a_edge = a @ edge
+    rest = -(a - a_edge * edge)
+    big_n = np.linalg.solve(np.array([[1.0, n_a @ n_b], [n_a @ n_b, 1.0]]), [rest @ n_a, rest @ n_b])
+    assert np.all(big_n > 0.0) and abs(a_edge) <= mu * big_n.sum()
+    np.testing.assert_allclose(big_n[0] * n_a + big_n[1] * n_b, rest, atol=1e-12 * np.linalg.norm(a))
+
+
+# --- silent wrong answers: settled only when at rest by the rule, within max_time ------------------------------
+
+def test_slide_still_moving_at_max_time_is_a_timeout(nominal):
+    """friction 1e-6 at (0, 45): a 5.98 km slide over 86,400 s with 0.091 m/s left was reported settled."""
+    p, n = nominal.surface_point(0.0, 45.0)
+    east = np.cross([0.0, 0.0, 1.0], n)
+    east /= np.linalg.norm(east)
+    r = simulate(nominal, p + 100 * n, -0.1 * n + 0.05 * east, friction=1e-6)
+    assert r.status == "timeout" and math.isnan(r.settling_time)
+    assert r.final_time == pytest.approx(86_400.0, abs=1e-9) and r.final_tangential_speed > 0.05
+    assert r.sliding_time == pytest.approx(86_400.0 - r.impacts[-1].time, rel=1e-3)
+    assert abs(nominal.surface_function(r.final_position)) < 1e-6
+    cut = simulate(nominal, p + 100 * n, -0.1 * n + 0.05 * east, friction=1e-6, max_slide_steps=1000)
+    assert cut.status == "budget" and cut.n_slide_steps == 1000 and math.isnan(cut.settling_time)
+    assert cut.final_time < 86_400.0
+
+
+def test_tail_of_hops_past_max_time_is_a_timeout(nominal):
+    """e = 0.9, scale height 100 m: settled at 17,866 s although max_time was 1,000 s (issue #17)."""
+    p, n = nominal.surface_point(0.0, 45.0)
+    args = (nominal, p + 100 * n, -0.1 * n)
+    kw = dict(restitution=0.9, scale_height=100.0)
+    free = simulate(*args, **kw)
+    assert free.status == "settled" and free.n_impacts == 1
+    imp = free.impacts[0]
+    vn = imp.normal @ imp.velocity_out
+    gn = -imp.normal @ nominal.effective_gravity(imp.point)
+    assert free.settling_time == pytest.approx(imp.time + 2.0 * vn / (gn * 0.1), rel=1e-12)
+    assert free.settling_time > 17_000.0
+    cut = simulate(*args, max_time=1000.0, **kw)
+    assert cut.status == "timeout" and math.isnan(cut.settling_time)
+    assert cut.final_time == imp.time < 1000.0
+    np.testing.assert_array_equal(cut.final_position, imp.point)
+    np.testing.assert_array_equal(cut.final_velocity, imp.velocity_out)
+
+
+def test_budgets_end_a_trajectory_with_their_own_status(nominal):
+    pos, _ = nominal.surface_point(0.0, 45.0)
+    pos = pos * 1.2
+    # dropped from rest it can never escape, and with e = 0.99 and a tiny scale height it bounces on and on
+    r = simulate(nominal, pos, np.zeros(3), 0.99, scale_height=1e-12, max_impacts=25)
+    assert r.status == "budget" and r.n_impacts == 25 and math.isnan(r.settling_time)
+    np.testing.assert_array_equal(r.final_position, r.impacts[-1].point)
+    r = simulate(nominal, pos, np.zeros(3), 0.99, scale_height=1e-12, max_steps=300)
+    assert r.status == "budget" and r.n_steps == 300
+    r = simulate(nominal, pos, np.zeros(3), 0.99, scale_height=1e-12, max_time=3000.0)
+    assert r.status == "timeout" and r.final_time == pytest.approx(3000.0)
+    batch = simulate_batch(nominal, np.stack([pos, pos]), np.zeros((2, 3)), 0.99, scale_height=1e-12,
+                           max_impacts=25, max_recorded_impacts=0)
+    assert list(batch.status) == ["budget", "budget"] and batch.impacts.shape == (2, 0, 13)
+    np.testing.assert_array_equal(batch.n_impacts, [25, 25])  # counted, though none is recorded
+    assert np.all(np.isfinite(batch.first_impact))
+
+
+def test_budget_is_scored_like_a_timeout():
+    from tmgym.envs.config import RewardConfig
+    from tmgym.envs.reward import BUDGET, INVALID, STATUS_NAMES, TIMEOUT, reward
+    from tmgym.sim.engine import STATUS_NAMES as SIM_NAMES
+
+    assert tuple(STATUS_NAMES[: len(SIM_NAMES)]) == SIM_NAMES and STATUS_NAMES[INVALID] == "invalid"
+    cfg = RewardConfig(timeout_penalty=7.0, escape_penalty=3.0, invalid_penalty=5.0)
+    rew, _, _ = reward(np.array([TIMEOUT, BUDGET, INVALID]), np.full(3, np.nan), np.full(3, np.nan), cfg)
+    np.testing.assert_array_equal(rew, [-7.0, -7.0, -5.0])
+
+
+# --- bad input: ValueError naming the parameter, before any compiled code runs --------------------------------
+
+@pytest.fixture
+def no_engine(monkeypatch):
+    """Fail the test if the compiled engine is reached."""
+    import tmgym.sim.simulate as sim
+
+    def boom(*args, **kwargs):
+        raise AssertionError("the compiled engine ran on bad input")
+
+    monkeypatch.setattr(sim, "run_range", boom)
+    monkeypatch.setattr(sim, "first_inside", boom)
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(max_steps=0.5), "max_steps"),
+    (dict(max_steps=1e30), "max_steps"),
+    (dict(max_steps=0), "max_steps"),
+    (dict(max_steps=True), "max_steps"),
+    (dict(max_impacts=2.5), "max_impacts"),
+    (dict(max_impacts=0), "max_impacts"),
+    (dict(max_slide_steps=-1), "max_slide_steps"),
+    (dict(max_slide_steps="10"), "max_slide_steps"),
+    (dict(max_recorded_impacts=0.5), "max_recorded_impacts"),
+    (dict(max_recorded_impacts=1e12), "max_recorded_impacts"),
+    (dict(max_recorded_impacts=-1), "max_recorded_impacts"),
+    (dict(record_trajectory=True, max_trajectory_points=1.5), "max_trajectory_points"),
+    (dict(record_trajectory="yes"), "record_trajectory"),
+    (dict(n_threads=0), "n_threads"),
+    (dict(n_threads=-1), "n_threads"),
+    (dict(n_threads=1.5), "n_threads"),
+    (dict(n_threads="2"), "n_threads"),
+    (dict(scale_height=None), "scale_height"),
+    (dict(max_time="1000"), "max_time"),
+    (dict(rtol=None), "rtol"),
+    (dict(rtol=1e-300), "rtol"),
+    (dict(atol="x"), "atol"),
+    (dict(max_step=1j), "max_step"),
+    (dict(escape_radius="far"), "escape_radius"),
+    (dict(impact_tolerance=None), "impact_tolerance"),
+    (dict(friction=True), "friction"),
+    (dict(friction=1 + 0j), "friction"),
+    (dict(friction=np.array([True, False])), "friction"),
+    (dict(restitution=True), "restitution"),
+    (dict(restitution=None), "restitution"),
+    (dict(restitution=["0.1", "0.2"]), "restitution"),
+    (dict(positions=[[1e154, 0.0, 0.0], [0.0, 0.0, 400.0]]), "positions"),
+    (dict(positions=[[800.0, 0.0, 0.0], [0.0, 0.0, 400.0j]]), "positions"),
+    (dict(positions=[[800.0, 0.0, 0.0], [True, 0.0, 400.0]]), "positions"),
+    (dict(velocities=[[0.0, 0.0, 0.0], [3e8, 0.0, 0.0]]), "velocities"),
+    (dict(velocities=[["0", "0", "0"], [0.0, 0.0, 0.0]]), "velocities"),
+    (dict(body="nominal"), "body"),
+])
+def test_bad_batch_input_names_the_parameter(nominal, no_engine, kwargs, name):
+    args = dict(body=nominal, positions=[[800.0, 0.0, 0.0], [0.0, 0.0, 400.0]], velocities=np.zeros((2, 3)),
+                restitution=0.1)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=name):
+        simulate_batch(args.pop("body"), args.pop("positions"), args.pop("velocities"), **args)
+
+
+@pytest.mark.parametrize("kwargs, name", [
+    (dict(position=[1e154, 0.0, 0.0]), "positions"),
+    (dict(position=[800.0, 0.0, None]), "position"),
+    (dict(velocity=[0.0, 0.0, 1j]), "velocity"),
+    (dict(restitution=True), "restitution"),
+    (dict(friction=np.array([0.1])), "friction"),
+    (dict(max_steps=0.5), "max_steps"),
+    (dict(max_recorded_impacts=0.5), "max_recorded_impacts"),
+])
+def test_bad_single_input_names_the_parameter(nominal, no_engine, kwargs, name):
+    args = dict(position=[800.0, 0.0, 0.0], velocity=np.zeros(3), restitution=0.1)
+    args.update(kwargs)
+    with pytest.raises(ValueError, match=name):
+        simulate(nominal, args.pop("position"), args.pop("velocity"), **args)
+
+
+def test_integral_floats_and_numpy_numbers_are_accepted(nominal):
+    pos, n = nominal.surface_point(10.0, 20.0)
+    ref = simulate(nominal, pos + 50 * n, -0.05 * n, 0.3)
+    same = simulate(nominal, list(pos + 50 * n), -0.05 * n, np.float64(0.3), max_steps=2e5,
+                    max_impacts=np.int64(2000), max_recorded_impacts=1024.0, scale_height=np.float64(0.02))
+    assert same.settling_time == ref.settling_time
+    batch = simulate_batch(nominal, [pos + 50 * n], [-0.05 * n], [0.3], n_threads=np.int32(2))
+    assert batch.settling_time[0] == ref.settling_time
