@@ -59,9 +59,10 @@ def test_energy_lost_at_each_impact(nominal, e):
         vn = imp.normal @ imp.velocity_in
         lost = 0.5 * imp.velocity_in @ imp.velocity_in - 0.5 * imp.velocity_out @ imp.velocity_out
         assert lost == pytest.approx(0.5 * (1 - e * e) * vn * vn, rel=1e-12, abs=1e-18)
-        # the normal is the body's outward normal at the impact point, located to < 1 mm
+        # the normal is the body's outward normal at the impact point, located to the impact tolerance (1e-9 m;
+        # the altitude-like surface function never exceeds the distance)
         np.testing.assert_allclose(imp.normal, nominal.normal(imp.point), atol=1e-12)
-        assert abs(nominal.surface_function(imp.point)) < 1e-3
+        assert abs(nominal.surface_function(imp.point)) < 1e-9
 
 
 def test_settling_time_on_slow_sphere_matches_eq10():
@@ -204,7 +205,7 @@ def test_no_call_can_hang(nominal):
     # dropped from rest its Jacobi integral is below the synchronous-orbit value: it can never escape,
     # and a near-elastic marker with a tiny scale height would bounce (almost) for ever
     r = simulate(nominal, pos, np.zeros(3), 0.999, scale_height=1e-12, max_steps=500)
-    assert r.status == "timeout" and r.n_steps == 500
+    assert r.status == "budget" and r.n_steps == 500
     r = simulate(nominal, pos, np.zeros(3), 0.5, max_time=60.0)
     assert r.status == "timeout" and r.final_time == pytest.approx(60.0)
 

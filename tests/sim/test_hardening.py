@@ -37,14 +37,17 @@ def nominal():
 # --- the crash: gravity just below the surface of a flattened ellipsoid ----------------------------------------
 
 def _quadrature_gravity(axes, gm, p, lam):
-    """g_i = -3/2 GM x_i int_lam^inf du / ((a_i^2 + u) Delta(u)) (MacMillan), by scipy quadrature."""
+    """g_i = -3/2 GM x_i int_lam^inf du / ((a_i^2 + u) Delta(u)) (MacMillan), by scipy quadrature in
+    t = (c^2 + u)^(-1/2), on the finite interval (0, (c^2 + lam)^(-1/2)) with a smooth integrand."""
     a2 = np.asarray(axes, dtype=float) ** 2
 
-    def integrand(u, s):
-        return 1.0 / ((s + u) * math.sqrt(np.prod(a2 + u)))
+    def integrand(t, s):
+        u = 1.0 / (t * t) - a2[2]
+        return 2.0 / t**3 / ((s + u) * math.sqrt(np.prod(a2 + u))) if t > 0.0 else 0.0
 
-    return np.array([-1.5 * gm * p[i] * integrate.quad(integrand, lam, np.inf, args=(a2[i],), epsabs=0.0,
-                                                       epsrel=1e-12, limit=200)[0] for i in range(3)])
+    t0 = 1.0 / math.sqrt(a2[2] + lam)
+    return np.array([-1.5 * gm * p[i] * integrate.quad(integrand, 0.0, t0, args=(a2[i],), epsabs=0.0,
+                                                       epsrel=1e-13, limit=200)[0] for i in range(3)])
 
 
 def _largest_root(axes, p):
@@ -122,32 +125,54 @@ def test_normal_and_distance_at_the_centre():
     assert body.surface_function([0.0, 0.0, 0.0]) == pytest.approx(-200.0)
 
 
-# --- grazing impacts: located to the impact tolerance ---------------------------------------------------------
+# --- grazing impacts: located to the impact tolerance, or none where the path stays outside --------------------
 
-GRAZING = [  # near-tangential releases on a 3138.5 m sphere whose first impact the old engine put 0.07-0.5 mm off
+#: near-tangential releases 85 and 11 um above a 3138.5 m sphere: the old engine claimed an impact 0.53 and
+#: 0.13 mm off the surface, with the marker moving outward, where the step's cubic interpolant dipped 4-7 um in
+GRAZING = [
     ([-2262.076188806929, 1918.1647595938093, 1026.5598836481083], [1.1411662089560728, -0.10026628667391671,
-                                                                     2.7019652823599642]),
+                                                                     2.7019652823599642], 8000.0),
     ([2757.5548765107246, 1385.597993718236, 571.120622956069], [-1.2131536991666447, 1.5918786493481043,
-                                                                  1.9953964733800023]),
-    ([-2737.1888214450873, -43.35243759093896, 1534.9552233240327], [-1.1428340149195215, -1.3523003487134844,
-                                                                      -2.076119087690506]),
-    ([538.495922469886, -2115.2551798918525, 2255.1911676829454], [1.9247125693912803, 1.6668744348439117,
-                                                                    1.1038597997066202]),
-    ([-234.0903451560526, 2420.7151695708585, -1983.8117827439607], [0.9736318373027296, 1.7849124655995805,
-                                                                      2.0631162282795983]),
+                                                                  1.9953964733800023], 18_500.0),
 ]
+SPHERE = dict(semi_axes=(3138.497951839685,) * 3, density=2880.6, rotation_period=70940.4)
+
+
+@pytest.mark.parametrize("pos, vel, max_time", GRAZING)
+def test_no_impact_where_the_exact_path_stays_outside(pos, vel, max_time):
+    from tmgym.sim.reference import simulate_reference
+
+    body = Ellipsoid(**SPHERE)
+    r = simulate(body, pos, vel, 0.0, max_time=max_time, record_trajectory=True)
+    ref = simulate_reference(body, pos, vel, 0.0, max_time=max_time)  # scipy DOP853 with a terminal event
+    assert r.n_impacts == 0 and ref["impacts"] == [] and r.status == ref["status"] == "timeout"
+    t, states = r.trajectory
+    exact = np.isfinite(states[:, 3])  # the step ends (interior samples are the interpolant's)
+    assert np.all(np.linalg.norm(states[exact, :3], axis=1) > SPHERE["semi_axes"][0])
 
 
 def test_grazing_impacts_are_located_to_the_impact_tolerance():
-    radius = 3138.497951839685
-    body = Ellipsoid((radius,) * 3, density=2880.6, rotation_period=70940.4)
-    pos = np.array([p for p, _ in GRAZING])
-    vel = np.array([v for _, v in GRAZING])
-    r = simulate_batch(body, pos, vel, 0.0, max_time=20_000.0, max_recorded_impacts=8)
-    assert np.all(r.n_impacts >= 1)
-    for i in range(len(r)):
-        for imp in r[i].impacts:  # on a sphere the distance to the surface is |p| - R, exactly
-            assert abs(np.linalg.norm(imp.point) - radius) < 1e-9
+    """Near-tangential releases from 0.1 um to 1 cm above the sphere, inward speeds down to 1e-12 m/s."""
+    body = Ellipsoid(**SPHERE)
+    radius = SPHERE["semi_axes"][0]
+    rng = np.random.default_rng(5)
+    n = 300
+    p, nrm = body.surface_point(rng.uniform(-80, 80, n), rng.uniform(-180, 180, n))
+    east = np.cross([0.0, 0.0, 1.0], nrm)
+    east /= np.linalg.norm(east, axis=1, keepdims=True)
+    north = np.cross(nrm, east)
+    ang = rng.uniform(0, 2 * np.pi, n)[:, None]
+    v_circular = np.sqrt(np.linalg.norm(body.acceleration(p), axis=1) * radius)
+    vel = (rng.uniform(0.0, 1.0, n) * v_circular)[:, None] * (np.cos(ang) * east + np.sin(ang) * north)
+    vel -= 10 ** rng.uniform(-12, -5, n)[:, None] * nrm
+    pos = p + 10 ** rng.uniform(-7, -2, n)[:, None] * nrm
+    r = simulate_batch(body, pos, vel, 0.0, max_time=20_000.0, max_recorded_impacts=1)
+    hit = r.n_impacts > 0
+    assert hit.sum() > 0.9 * n
+    points = r.impacts[hit, 0, 1:4]
+    v_in = r.impacts[hit, 0, 4:7]
+    assert np.all(np.abs(np.linalg.norm(points, axis=1) - radius) < 1e-9)  # |p| - R: the exact distance
+    assert np.all(np.einsum("ij,ij->i", v_in, points) < 0.0)  # every impact is a marker moving inward
 
 
 # --- hangs ----------------------------------------------------------------------------------------------------
@@ -282,13 +307,16 @@ def test_budget_is_scored_like_a_timeout():
 @pytest.fixture
 def no_engine(monkeypatch):
     """Fail the test if the compiled engine is reached."""
-    import tmgym.sim.simulate as sim
+    import importlib
+
+    sim = importlib.import_module("tmgym.sim.simulate")  # the module (tmgym.sim.simulate is also the function)
 
     def boom(*args, **kwargs):
         raise AssertionError("the compiled engine ran on bad input")
 
     monkeypatch.setattr(sim, "run_range", boom)
     monkeypatch.setattr(sim, "first_inside", boom)
+    monkeypatch.setattr(Ellipsoid, "kernel_model", boom)
 
 
 @pytest.mark.parametrize("kwargs, name", [
