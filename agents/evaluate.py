@@ -210,14 +210,15 @@ def evaluate(policies: Sequence[Policy], env_config: Any, sites: Sequence[tuple[
 def markdown_table(summary: pd.DataFrame) -> str:
     """The per-site statistics for people (minutes and metres, rates in %)."""
     head = ("| policy | lat | lon | e | episodes | mean cost ± sem | settling mean / median / p95 (min) | "
-            "miss mean / CEP90 (m) | escape | timeout |")
-    lines = [head, "|" + "---|" * 10]
+            "miss mean / CEP90 (m) | escape | timeout | budget cut |")
+    lines = [head, "|" + "---|" * 11]
     for r in summary.itertuples(index=False):
         lines.append(
             f"| {r.policy} | {r.lat:.1f} | {r.lon:.1f} | {r.restitution:g} | {r.episodes} | "
             f"{r.mean_cost:.3f} ± {r.sem_cost:.3f} | {r.mean_settling_time / 60:.1f} / "
             f"{r.median_settling_time / 60:.1f} / {r.p95_settling_time / 60:.1f} | {r.mean_miss:.1f} / "
-            f"{r.cep90_miss:.1f} | {100 * r.escape_rate:.1f}% | {100 * r.timeout_rate:.1f}% |")
+            f"{r.cep90_miss:.1f} | {100 * r.escape_rate:.1f}% | {100 * r.timeout_rate:.1f}% | "
+            f"{100 * r.budget_rate:.1f}% |")
     return "\n".join(lines) + "\n"
 
 

@@ -24,7 +24,7 @@ from .policies.base import Policy, as_env_config
 #: Columns of :func:`summarise`, in order (SI units: s, m).
 SUMMARY_COLUMNS = ("policy", "lat", "lon", "restitution", "episodes", "mean_cost", "sem_cost",
                    "mean_settling_time", "median_settling_time", "p95_settling_time", "mean_miss",
-                   "cep90_miss", "escape_rate", "timeout_rate", "invalid_rate", "settled_rate",
+                   "cep90_miss", "escape_rate", "timeout_rate", "budget_rate", "invalid_rate", "settled_rate",
                    "mean_travel_from_first_impact", "mean_time_cost", "mean_miss_cost",
                    "offset_east_m", "offset_north_m", "altitude_m", "speed_down_mps",
                    "velocity_east_mps", "velocity_north_mps")
@@ -148,6 +148,7 @@ def summarise(df: pd.DataFrame) -> pd.Series:
         "cep90_miss": cep90,
         "escape_rate": float((df["status"] == "escaped").mean()),
         "timeout_rate": float((df["status"] == "timeout").mean()),
+        "budget_rate": float((df["status"] == "budget").mean()),
         "invalid_rate": float((df["status"] == "invalid").mean()),
         "settled_rate": float(settled.mean()),
         "mean_travel_from_first_impact": _nan_stat(df["travel_from_first_impact"].to_numpy(dtype=float)[settled],

@@ -36,11 +36,13 @@ def site_statistics(df: pd.DataFrame) -> pd.DataFrame:
     d["settled"] = d["status"] == "settled"
     d["escaped"] = d["status"] == "escaped"
     d["timed_out"] = d["status"] == "timeout"
+    d["budget_cut"] = d["status"] == "budget"
     d["invalid"] = d["status"] == "invalid"
     d["miss_or_inf"] = np.where(d["settled"], d["miss_distance"], np.inf)
     g = d.groupby(KEYS, sort=True)
     out = g.agg(lat=("lat", "first"), lon=("lon", "first"), episodes=("cost", "size"), mean_cost=("cost", "mean"),
                 std_cost=("cost", "std"), escape_rate=("escaped", "mean"), timeout_rate=("timed_out", "mean"),
+                budget_rate=("budget_cut", "mean"),
                 invalid_rate=("invalid", "mean"), settled_rate=("settled", "mean"))
     out["sem_cost"] = out.pop("std_cost") / np.sqrt(out["episodes"])
     s = d[d["settled"]].groupby(KEYS, sort=True)
@@ -103,6 +105,8 @@ def _reasons(row: pd.Series, pct: pd.Series, rho: dict[str, float], bad: bool) -
             out.append(f"escapes {100 * row['escape_rate']:.0f}%")
         if row.get("timeout_rate", 0) > 0:
             out.append(f"time-outs {100 * row['timeout_rate']:.0f}%")
+        if row.get("budget_rate", 0) > 0:
+            out.append(f"budget cuts {100 * row['budget_rate']:.0f}%")
     return "; ".join(out) if out else "no feature in its tail"
 
 

@@ -20,11 +20,11 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
-import yaml
 from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictBool, StrictInt, TypeAdapter,
                       ValidationError, field_validator, model_validator)
 
 from ..constants import SECONDS_PER_HOUR
+from ..yaml_io import read_yaml
 from .base import MIN_ROTATION_PERIOD_S, SIZE_RANGE_M, Body, check_density, check_range, rotation_rate
 
 
@@ -225,10 +225,9 @@ def load_body(spec: dict[str, Any] | str | Path) -> Body:
                                  f"(known names: nominal, embedded_irregular, {', '.join(known_body_configs())})")
             if not path.is_file():
                 raise FileNotFoundError(f"body config {s!r} not found")
-            with open(path) as fh:
-                spec = yaml.safe_load(fh)
+            spec = read_yaml(path, mapping=True, what="body-spec keys")
             base_dir = path.resolve().parent
-            if isinstance(spec, dict) and "body" in spec and "kind" not in spec:
+            if "body" in spec and "kind" not in spec:
                 spec = spec["body"]
     return parse_body_spec(spec).build(base_dir)
 
