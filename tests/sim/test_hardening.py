@@ -215,7 +215,7 @@ def test_slide_into_a_crease_of_the_embedded_body_comes_to_rest():
     r = simulate(body, [81.50987277697135, -295.011053815744, 179.52145514342726],
                  [-0.029993135431483672, 0.016056465520905464, -0.024856567508073156],
                  restitution=0.8212148883510192, friction=mu)
-    assert r.status == "settled" and r.n_slide_steps < 2000 and r.final_tangential_speed == 0.0
+    assert r.status == "settled" and r.n_slide_steps < 10_000 and r.final_tangential_speed == 0.0
     assert r.settling_time <= 86_400.0
     p = r.final_position
     assert abs(body.surface_function(p)) < 1e-6

@@ -38,6 +38,9 @@ _RTOL_MIN = 1e-14  # below it double precision cannot meet the tolerance
 
 
 def _is_real_scalar(value) -> bool:
+    """A real number: int, float or a numpy integer or floating scalar (or 0-d array), never a bool."""
+    if isinstance(value, np.ndarray):
+        return value.ndim == 0 and value.dtype.kind in "fiu"
     return isinstance(value, (numbers.Real, np.floating, np.integer)) and not isinstance(value, (bool, np.bool_))
 
 
@@ -166,7 +169,7 @@ def _params(scale_height, max_time, rtol, atol, max_step, escape_radius, impact_
     """Validated engine settings."""
     args = (scale_height, max_time, rtol, atol, max_step, escape_radius, impact_tolerance, max_steps, max_impacts,
             max_slide_steps)
-    if all(_is_real_scalar(a) for a in args):  # hashable and of one meaning: the cache applies
+    if all(_is_real_scalar(a) and not isinstance(a, np.ndarray) for a in args):  # hashable: the cache applies
         key = tuple((type(a), a) for a in args)
         return _cached_params(key)
     return _make_params(*args)
