@@ -34,7 +34,7 @@ def main(argv=None) -> None:
     ap.add_argument("--body", choices=["embedded", "castalia"], default="embedded")
     ap.add_argument("--points", type=int, default=20_000)
     ap.add_argument("--seed", type=int, default=777)
-    ap.add_argument("--grid", type=json.loads, default={}, help='FieldGridSpec options as JSON, e.g. \'{"spacing": 8}\'')
+    ap.add_argument("--grid", type=json.loads, default={}, help='FieldGridSpec options as JSON: {"spacing": 8}')
     args = ap.parse_args(argv)
     from tmgym.bodies.field_grid import FieldGridSpec, load_or_build, measure_error, sample_flight_points
 
