@@ -41,7 +41,8 @@ def embedded_irregular(mean_radius: float = 265.0, density: float = 3000.0,
                        **kwargs) -> Polyhedron:
     """The shipped irregular body: a ridged contact binary of the given volume-equivalent radius (m),
     on its principal axes (x minimum, z maximum moment of inertia). ``subdivisions`` 3 gives 1,280
-    faces (~40 m edges at 265 m), 4 gives 5,120. Other keywords go to :class:`Polyhedron`."""
+    faces (~40 m edges at 265 m), 4 gives 5,120. Other keywords go to :class:`Polyhedron` (e.g. ``field="grid"``,
+    ``retrograde=True`` for spin about -z)."""
     mesh = embedded_irregular_mesh(subdivisions)
     kwargs.setdefault("name", "embedded_irregular")
     return Polyhedron(mesh.vertices, mesh.faces, density=density, rotation_period=rotation_period, unit="m",
