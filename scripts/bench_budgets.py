@@ -5,12 +5,14 @@ A release ends by "budget" after ``max_steps`` integration steps, ``max_impacts`
 max_steps * c_step + max_impacts * c_impact + max_slide_steps * c_slide. This script measures the three
 costs near the surface, where they are largest, with one thread:
 
-* c_step: markers bouncing on (e = 0.99, scale height 1e-12 m, dropped from 30 m) until a step budget;
-  wall time per integration step, their impacts included.
-* c_impact: markers dropped from 1 mm with e = 0.99 (an impact every step or two) until an impact budget;
-  wall time per impact, its steps included.
-* c_slide: markers landing with 5 cm/s along the surface and e = 0, friction 1e-6, until a slide budget;
-  wall time per slide step.
+* markers bouncing (e = 0.99, scale height 1e-12 m, dropped from 30 m) until a step budget, and markers
+  chattering (dropped from 1 mm with e = 0.99: an impact every step or two) until an impact budget; the
+  wall times of the two runs, w = steps * c_step + impacts * c_impact, give c_step (per integration step)
+  and c_impact (the extra cost of locating and resolving an impact) by non-negative least squares;
+* c_slide: markers landing with 5 cm/s along the surface, e = 0, friction 1e-6, until a slide budget.
+
+An impact whose Newton polish stalls (a grazing crossing) falls back to bisection and can cost up to ~10 times
+the measured c_impact; that is rare and not in the bound.
 
     PYTHONPATH=. .venv/bin/python scripts/bench_budgets.py [--bodies nominal embedded-grid castalia castalia-grid]
 """
@@ -59,13 +61,15 @@ def timed(body, pos, vel, **kw):
 
 
 def measure(body, n: int, steps: int, impacts: int, slide_steps: int) -> dict:
+    from scipy.optimize import nnls
+
     pos, nrm = sites(body, n, 30.0)
-    wall, r = timed(body, pos, np.zeros_like(pos), restitution=0.99, scale_height=1e-12, max_steps=steps,
-                    max_impacts=10**9)
-    c_step = wall / r.n_steps.sum()
+    wall_a, a = timed(body, pos, np.zeros_like(pos), restitution=0.99, scale_height=1e-12, max_steps=steps,
+                      max_impacts=10**9)
     pos, nrm = sites(body, n, 1e-3, seed=1)
-    wall, r = timed(body, pos, -1e-4 * nrm, restitution=0.99, scale_height=1e-12, max_impacts=impacts)
-    c_impact = wall / r.n_impacts.sum()
+    wall_b, b = timed(body, pos, -1e-4 * nrm, restitution=0.99, scale_height=1e-12, max_impacts=impacts)
+    (c_step, c_impact), _ = nnls(np.array([[a.n_steps.sum(), a.n_impacts.sum()], [b.n_steps.sum(), b.n_impacts.sum()]],
+                                          dtype=float), np.array([wall_a, wall_b]))
     pos, nrm = sites(body, n, 1e-2, seed=2)
     east = np.cross([0.0, 0.0, 1.0], nrm)
     east /= np.linalg.norm(east, axis=1, keepdims=True)
@@ -73,7 +77,8 @@ def measure(body, n: int, steps: int, impacts: int, slide_steps: int) -> dict:
                     max_slide_steps=slide_steps)
     c_slide = wall / max(r.n_slide_steps.sum(), 1)
     bound = DEFAULT_MAX_STEPS * c_step + DEFAULT_MAX_IMPACTS * c_impact + DEFAULT_MAX_SLIDE_STEPS * c_slide
-    return dict(c_step=c_step, c_impact=c_impact, c_slide=c_slide, bound=bound)
+    return dict(c_step=c_step, c_impact=c_impact, c_slide=c_slide, bound=bound,
+                runs=(int(a.n_steps.sum()), int(a.n_impacts.sum()), int(b.n_steps.sum()), int(b.n_impacts.sum())))
 
 
 def main() -> None:
@@ -86,12 +91,12 @@ def main() -> None:
     args = ap.parse_args()
     print(f"# {platform.processor() or platform.machine()}, one thread; budgets max_steps={DEFAULT_MAX_STEPS}, "
           f"max_impacts={DEFAULT_MAX_IMPACTS}, max_slide_steps={DEFAULT_MAX_SLIDE_STEPS}")
-    print("| body | per step (us) | per impact (us) | per slide step (us) | worst release (s) |")
-    print("| --- | ---: | ---: | ---: | ---: |")
+    print("| body | per step (us) | per impact (us) | per slide step (us) | worst release (s) | runs: steps, impacts |")
+    print("| --- | ---: | ---: | ---: | ---: | --- |")
     for name in args.bodies:
         m = measure(make_body(name), args.n, args.steps, args.impacts, args.slide_steps)
         print(f"| {name} | {m['c_step'] * 1e6:.3g} | {m['c_impact'] * 1e6:.3g} | {m['c_slide'] * 1e6:.3g} | "
-              f"{m['bound']:.3g} |", flush=True)
+              f"{m['bound']:.3g} | {m['runs']} |", flush=True)
 
 
 if __name__ == "__main__":
