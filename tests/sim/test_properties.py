@@ -13,8 +13,9 @@ bit for bit. Each release's work is capped (``max_steps`` and, where the engine 
 
 Settings: profile "tmgym-properties" (no deadline, TMGYM_PROPERTY_EXAMPLES examples per test, default 30;
 derandomized and without an example database when CI is set, so CI runs are reproducible; elsewhere failing
-examples are kept in $TMGYM_CACHE_DIR or ~/.cache/tmgym, folder hypothesis, not in the checkout). A failure
-prints the release as one line of Python (``simulate(...)``) that repeats it.
+examples are kept in $TMGYM_CACHE_DIR or ~/.cache/tmgym, folder hypothesis, not in the checkout; no shrinking
+unless TMGYM_PROPERTY_SHRINK is set). A failure prints the release as one line of Python (``simulate(...)``)
+that repeats it.
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, example, given, note, settings
+from hypothesis import HealthCheck, Phase, assume, example, given, note, settings
 from hypothesis import strategies as st
 from hypothesis.database import DirectoryBasedExampleDatabase
 
@@ -44,6 +45,10 @@ settings.register_profile(
     derandomize=CI,
     database=None if CI else DirectoryBasedExampleDatabase(EXAMPLES_DB),
     suppress_health_check=[HealthCheck.too_slow],  # a draw builds a body and runs a release: slow by design
+    # Shrinking reruns a failing release hundreds of times (up to Hypothesis's 5-minute limit); a failure's note
+    # already gives the full release, so shrink only on request.
+    phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.target]
+    + ([Phase.shrink, Phase.explain] if os.environ.get("TMGYM_PROPERTY_SHRINK") else []),
     print_blob=True,
 )
 PROFILE = settings.get_profile("tmgym-properties")
