@@ -131,7 +131,7 @@ def run_one(kind: str, seed: int, index: int) -> dict:
         return rec
     rec.update(wall=time.perf_counter() - wall, cpu=time.thread_time() - cpu, status=r.status, n_steps=r.n_steps,
                n_impacts=r.n_impacts, final_time=r.final_time)
-    bad = fz.violations(body, fz.SurfaceOracle(body), opts, r)
+    bad = fz.violations(body, fz.surface_oracle(body), opts, r)
     if bad:
         rec["violations"] = bad
     return rec

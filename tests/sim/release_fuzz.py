@@ -262,6 +262,13 @@ class SurfaceOracle:
         return out
 
 
+@functools.lru_cache(maxsize=8)
+def surface_oracle(body: Body) -> SurfaceOracle:
+    """The body's :class:`SurfaceOracle`, kept for the next release on the same body (trimesh's search tree of a
+    mesh is built on its first query)."""
+    return SurfaceOracle(body)
+
+
 def _finite(x) -> bool:
     return bool(np.all(np.isfinite(x)))
 

@@ -130,7 +130,7 @@ def check(case) -> None:
     r = fz.run_release(body, pos, vel, opts)
     note(f"-> {r.status}, {r.n_impacts} impacts, {r.n_steps} steps, t={r.final_time!r}, "
          f"settling_time={r.settling_time!r}, slide {r.sliding_time!r} s")
-    bad = fz.violations(body, fz.SurfaceOracle(body), opts, r)
+    bad = fz.violations(body, fz.surface_oracle(body), opts, r)
     assert not bad, "\n".join(bad)
 
 
