@@ -13,8 +13,8 @@ bit for bit. Each release's work is capped (``max_steps`` and, where the engine 
 
 Settings: profile "tmgym-properties" (no deadline, TMGYM_PROPERTY_EXAMPLES examples per test, default 30;
 derandomized and without an example database when CI is set, so CI runs are reproducible; elsewhere failing
-examples are kept in $TMGYM_CACHE_DIR or ~/.cache/tmgym, folder hypothesis, not in the checkout; no shrinking
-unless TMGYM_PROPERTY_SHRINK is set). A failure prints the release as one line of Python (``simulate(...)``)
+examples are kept in Hypothesis's .hypothesis/ folder, which ignores itself in git; no shrinking unless
+TMGYM_PROPERTY_SHRINK is set). A failure prints the release as one line of Python (``simulate(...)``)
 that repeats it.
 """
 
@@ -22,13 +22,11 @@ from __future__ import annotations
 
 import math
 import os
-from pathlib import Path
 
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, Phase, assume, example, given, note, settings
 from hypothesis import strategies as st
-from hypothesis.database import DirectoryBasedExampleDatabase
 
 import release_fuzz as fz
 from tmgym.bodies import Ellipsoid
@@ -36,14 +34,12 @@ from tmgym.constants import SECONDS_PER_HOUR
 from tmgym.sim import simulate, simulate_batch
 
 CI = bool(os.environ.get("CI"))
-#: failing examples are replayed first on the next run; kept beside tmgym's other caches, not in the checkout
-EXAMPLES_DB = Path(os.environ.get("TMGYM_CACHE_DIR") or Path.home() / ".cache" / "tmgym") / "hypothesis"
 settings.register_profile(
     "tmgym-properties",
     deadline=None,
     max_examples=int(os.environ.get("TMGYM_PROPERTY_EXAMPLES", "30")),
     derandomize=CI,
-    database=None if CI else DirectoryBasedExampleDatabase(EXAMPLES_DB),
+    **({"database": None} if CI else {}),  # elsewhere failing examples are replayed first on the next run
     suppress_health_check=[HealthCheck.too_slow],  # a draw builds a body and runs a release: slow by design
     # Shrinking reruns a failing release hundreds of times (up to Hypothesis's 5-minute limit); a failure's note
     # already gives the full release, so shrink only on request.
