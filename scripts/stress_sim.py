@@ -38,7 +38,6 @@ import subprocess
 import sys
 import time
 from collections import Counter
-from dataclasses import asdict
 from functools import lru_cache
 from multiprocessing.connection import wait
 from pathlib import Path
