@@ -27,7 +27,7 @@ from __future__ import annotations
 import functools
 import inspect
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -260,6 +260,13 @@ class SurfaceOracle:
         if far.any():
             out[far] = self.mesh.contains(pts[far])
         return out
+
+
+@functools.lru_cache(maxsize=8)
+def surface_oracle(body: Body) -> SurfaceOracle:
+    """The body's :class:`SurfaceOracle`, kept for the next release on the same body (trimesh's search tree of a
+    mesh is built on its first query)."""
+    return SurfaceOracle(body)
 
 
 def _finite(x) -> bool:
