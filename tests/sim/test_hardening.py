@@ -92,7 +92,10 @@ def test_gravity_of_flattened_ellipsoid_below_its_surface():
     g = np.linspace(-1.0, 1.0, 21)
     grid = np.stack(np.meshgrid(g * 1000.0, g * 100.0, np.r_[g * 10.0, 0.0]), -1).reshape(-1, 3)
     assert np.all(np.isfinite(body.acceleration(grid))) and np.all(np.isfinite(body.potential(grid)))
-    assert np.all(np.isfinite(body.normal(grid)))
+    off_centre = np.any(grid != 0.0, axis=1)
+    assert np.all(np.isfinite(body.normal(grid[off_centre])))
+    with pytest.raises(ValueError, match="centre"):  # the centre has no normal: named, not a ZeroDivisionError
+        body.normal([0.0, 0.0, 0.0])
 
 
 def test_release_onto_the_tip_of_a_flattened_ellipsoid():
@@ -119,9 +122,11 @@ def test_release_onto_the_tip_of_a_flattened_ellipsoid():
 
 
 def test_normal_and_distance_at_the_centre():
-    """body.normal([0, 0, 0]) was a ZeroDivisionError; the nearest surface point to the centre is (0, 0, c)."""
+    """body.normal([0, 0, 0]) was a ZeroDivisionError: the public method names the point (the centre has no
+    normal); the surface function there is -c (the nearest surface points are (0, 0, +-c))."""
     body = Ellipsoid((500.0, 300.0, 200.0))
-    np.testing.assert_array_equal(body.normal([0.0, 0.0, 0.0]), [0.0, 0.0, 1.0])
+    with pytest.raises(ValueError, match=r"points\[0\] = \[0.0, 0.0, 0.0\] is at the centre"):
+        body.normal([0.0, 0.0, 0.0])
     assert body.surface_function([0.0, 0.0, 0.0]) == pytest.approx(-200.0)
 
 
