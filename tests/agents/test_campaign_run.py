@@ -195,6 +195,7 @@ def test_process_pool_gives_the_same_dataset(tmp_path, reference):
     assert_same_dataset(reference, tmp_path / "tiny")
 
 
+@pytest.mark.slow
 def test_local_ray_with_two_workers_gives_the_same_dataset(tmp_path, reference, ray_2cpu):
     s = run_campaign(tiny(tmp_path), executor="ray", progress=False)
     assert s.written == 24 and not s.failures
@@ -223,6 +224,7 @@ def test_workers_caps_the_chunks_running_at_once_on_a_cluster(tmp_path, ray_2cpu
     assert all(end <= start for (_, end), (start, _) in zip(spans, spans[1:])), spans
 
 
+@pytest.mark.slow
 def test_resume_after_a_kill_gives_the_same_dataset(tmp_path):
     """A run killed with SIGKILL mid-way and rerun gives the dataset of an uninterrupted run, byte for byte."""
     spec = tiny(tmp_path, name="long", **LONG)
@@ -281,7 +283,9 @@ def stop_mid_run(tmp_path: Path, name: str, args: list[str], env: dict | None = 
     return proc.returncode, text, last, len(storage.chunk_files(root))
 
 
-@pytest.mark.parametrize("backend", ["serial", "process-pool", "ray-own-instance", "ray-address"])
+@pytest.mark.parametrize("backend", ["serial", pytest.param("process-pool", marks=pytest.mark.slow),
+                                     pytest.param("ray-own-instance", marks=pytest.mark.slow),
+                                     pytest.param("ray-address", marks=pytest.mark.slow)])
 def test_sigterm_stops_cleanly_and_says_so(tmp_path, backend, request):
     """SIGTERM stops every backend cleanly: exit 130, the summary line, the resume hint, the run log, no traceback
     (issue #17: under --address Ray's own SIGTERM handler killed the driver with a trace and no summary). With a
@@ -430,6 +434,7 @@ def crashing_chunk(ctx, chunk):
     return run_chunk(ctx, chunk)
 
 
+@pytest.mark.slow
 def test_a_chunk_that_kills_its_worker_is_found_and_reported_alone(tmp_path, reference):
     s = run_campaign(tiny(tmp_path, retries=1), executor="local", workers=2, chunk_fn=crashing_chunk, progress=False)
     assert s.written == 23 and [f["chunk"] for f in s.failures] == [BAD_KEY]  # no chunk in flight with it blamed
@@ -446,6 +451,7 @@ def test_another_spec_cannot_write_into_a_dataset(tmp_path, reference, capsys):
     assert "written by another spec" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_without_ray_local_runs_and_says_how_to_get_ray(tmp_path, reference, monkeypatch, capsys):
     monkeypatch.setitem(sys.modules, "ray", None)  # `import ray` now raises ImportError
     path = tmp_path / "tiny.yaml"

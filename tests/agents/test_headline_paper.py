@@ -137,6 +137,7 @@ def test_eq18_holds_for_few_balls_only(headline):
     assert fits[0.9]["n_within_20pct_of_pure"] >= 10 and abs(fits[0.9]["beta"] - 1.0) < 0.3
 
 
+@pytest.mark.slow
 def test_a_ridge_disperses_the_markers_more_than_a_smooth_site(tmp_path):
     """Fig. 5 on Castalia (the report's site picks, 20 releases each, the exact gravity sum): the ridge's median
     travel ~2x the smooth site's and its displacement spread > 10x, against the verdict's 1.2 (drawing 20 of the

@@ -352,6 +352,7 @@ def test_full_field_derivatives_against_finite_differences(body):
         np.testing.assert_allclose(out[:8], f0[SLOTS], rtol=1e-12, atol=1e-15)
 
 
+@pytest.mark.slow
 def test_term_jets_sum_to_the_full_field_and_match_finite_differences(body):
     p = body.arrays._replace(g_rho=1.0)
     s = pk.make_scratch()
@@ -477,6 +478,7 @@ def _gravity_on_piece(model, piece, x, y, z):
     return gravity_on(model, piece, x, y, z)
 
 
+@pytest.mark.slow
 def test_direct_sum_on_a_piece_continues_the_exterior_field_below_a_facet(body):
     """The direct sum as the integrator takes it (on a piece) is the exterior field continued through the facet
     just above a point: no jump of d(g.n)/dn across the facet, and below it exterior_field(through="under").
