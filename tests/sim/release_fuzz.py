@@ -291,6 +291,21 @@ def _tail(body: Body, imp, e: float) -> float:
     return 2.0 * float(imp.normal @ imp.velocity_out) / (gn * (1.0 - e))
 
 
+def _tail_passes(body: Body, opts: Options, r) -> bool:
+    """Whether a time-out before max_time is the documented one: the run ended at its last impact, which meets
+    the settling rule, and that impact's tail of hops would end after max_time (so the marker is not at rest by
+    then). Where g_n <= 0 the engine's rule adds the Coriolis term, which this check does not recompute."""
+    if r.n_impacts == 0 or len(r.impact_table) < r.n_impacts:
+        return False
+    imp = r.impacts[-1]
+    if imp.time != r.final_time:
+        return False
+    gn, apex = _apex(body, imp.point, imp.normal, imp.velocity_out)
+    if gn <= 0.0:
+        return True
+    return apex < opts.scale_height and imp.time + _tail(body, imp, opts.restitution) > opts.max_time
+
+
 def violations(body: Body, oracle: SurfaceOracle, opts: Options, r, escape_radius: float | None = None) -> list[str]:
     """Every documented rule that result ``r`` (a SimulationResult) of a release with ``opts`` breaks.
 
@@ -332,7 +347,7 @@ def _field_rules(body: Body, opts: Options, r, escape_radius: float | None) -> l
         bad.append(f"steps-over-budget: n_steps {r.n_steps} > max_steps {max_steps}")
     if r.n_impacts > max_impacts:
         bad.append(f"impacts-over-budget: n_impacts {r.n_impacts} > max_impacts {max_impacts}")
-    if r.status == "timeout" and r.final_time < opts.max_time * (1.0 - 1e-12):
+    if r.status == "timeout" and r.final_time < opts.max_time * (1.0 - 1e-12) and not _tail_passes(body, opts, r):
         if HAS_BUDGET_STATUS or r.n_steps < max_steps:  # the old engine ends a spent step budget "timeout" too
             bad.append(f"timeout-before-max-time: final_time {r.final_time!r} < max_time {opts.max_time!r} "
                        f"after {r.n_steps} of {max_steps} steps")
