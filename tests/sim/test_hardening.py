@@ -6,8 +6,6 @@ settling rule recomputed from the impact record, a static-equilibrium check of t
 """
 
 import math
-import os
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,18 +14,6 @@ from scipy.special import elliprd, elliprf
 
 from tmgym.bodies import Ellipsoid, Polyhedron, embedded_irregular
 from tmgym.sim import simulate, simulate_batch
-
-SHAPES = Path(__file__).resolve().parents[2].parent / "shared" / "shapes"
-
-
-def _shape(name: str) -> Path:
-    p = SHAPES / name
-    if not p.is_file():
-        if os.environ.get("CI"):
-            pytest.fail(f"shape model {p} is missing (CI is set, so this test may not be skipped)")
-        pytest.skip(f"shape model {p} not available")
-    return p
-
 
 @pytest.fixture(scope="module")
 def nominal():
@@ -183,8 +169,8 @@ def test_grazing_impacts_are_located_to_the_impact_tolerance():
 # --- hangs ----------------------------------------------------------------------------------------------------
 
 @pytest.fixture(scope="module")
-def fast_castalia():
-    return Polyhedron.from_file(_shape("castalia.obj"), unit="km", rotation_period=7200.0)
+def fast_castalia(shape_model):
+    return Polyhedron.from_file(shape_model("castalia.obj"), unit="km", rotation_period=7200.0)
 
 
 def test_coriolis_pressed_chatter_on_castalia_settles(fast_castalia):
