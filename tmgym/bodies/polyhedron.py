@@ -176,7 +176,7 @@ class Polyhedron(Body):
         if spec is not None:
             from .field_grid import load_or_build
 
-            self._field_grid = load_or_build(self, spec)
+            self._use_field_grid(load_or_build(self, spec))
 
     # --- construction ------------------------------------------------------------------------
     @classmethod
@@ -219,8 +219,14 @@ class Polyhedron(Body):
         if field == "grid":
             from .field_grid import load_or_build
 
-            new._field_grid = load_or_build(new, spec)
+            new._use_field_grid(load_or_build(new, spec))
         return new
+
+    def _use_field_grid(self, grid) -> None:
+        """Serve gravity from ``grid`` from now on. A build evaluates the body's direct field through its kernel
+        model, which caches that grid-less model; it is dropped here, so the process that builds a field uses it."""
+        self._field_grid = grid
+        self.__dict__.pop("_kernel_model", None)
 
     # --- the mesh ----------------------------------------------------------------------------
     @property
