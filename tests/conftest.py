@@ -1,25 +1,13 @@
 """Fixtures shared by the whole suite."""
 
-import os
-from pathlib import Path
-
 import pytest
-
-SHAPES = Path(__file__).resolve().parents[1].parent / "shared" / "shapes"
+from shape_models import shape_model as find_shape_model
 
 
 @pytest.fixture(scope="session")
 def shape_model():
-    """``shape_model(name)``: the path of a real shape model in ../shared/shapes beside the checkout; a missing
-    file skips the test, except under CI, where it fails it."""
-    def find(name: str) -> Path:
-        p = SHAPES / name
-        if not p.is_file():
-            if os.environ.get("CI"):
-                pytest.fail(f"shape model {p} is missing (CI is set, so this test may not be skipped)")
-            pytest.skip(f"shape model {p} not available")
-        return p
-    return find
+    """``shape_model(name)``: a real shape model's path (see tests/shape_models.py)."""
+    return find_shape_model
 
 
 @pytest.fixture(scope="session")

@@ -5,18 +5,12 @@ import os
 from pathlib import Path
 
 import pytest
+from shape_models import shape_model
 
 SHAPES = Path(__file__).resolve().parents[2].parent / "shared" / "shapes"
 
 
-def shape(name: str) -> Path:
-    """A real shape model: fail under CI, skip elsewhere, when it is missing."""
-    p = SHAPES / name
-    if not p.is_file():
-        if os.environ.get("CI"):
-            pytest.fail(f"shape model {p} is missing (CI is set, so this test may not be skipped)")
-        pytest.skip(f"shape model {p} not available")
-    return p
+shape = shape_model  # a real shape model: fail under CI, skip elsewhere, when it is missing
 
 
 def oracle(module: str):

@@ -5,19 +5,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shape_models import shape_model
 
 REPO = Path(__file__).resolve().parents[2]
 SHAPES = REPO.parent / "shared" / "shapes"
 
 
-def shape_file(name: str) -> Path:
-    """A real shape model from ../shared/shapes: skip when absent, but fail under CI."""
-    path = SHAPES / name
-    if not path.exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"shape model {path} is missing (CI is set, so this cannot be skipped)")
-        pytest.skip(f"shape model {path} not available")
-    return path
+shape_file = shape_model  # a real shape model: fail under CI, skip elsewhere, when it is missing
 
 
 def _assert_same(a, b, where="data"):

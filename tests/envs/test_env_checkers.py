@@ -41,8 +41,9 @@ def _variant_kwargs(name):
 
 def test_a_missing_shape_model_fails_under_ci_and_skips_otherwise(monkeypatch, tmp_path):
     import env_helpers
+    import shape_models
 
-    monkeypatch.setattr(env_helpers, "SHAPES", tmp_path)
+    monkeypatch.setattr(shape_models, "SHAPES", tmp_path)
     monkeypatch.setenv("CI", "true")
     with pytest.raises(pytest.fail.Exception, match="CI is set"):
         env_helpers.shape_file("castalia.obj")
