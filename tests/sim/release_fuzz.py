@@ -31,6 +31,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import scipy.optimize
 import trimesh
 
 from tmgym.bodies import Ellipsoid, Polyhedron, embedded_irregular
@@ -46,6 +47,8 @@ DOCUMENTED_STATUSES = frozenset({"settled", "escaped", "timeout"} | ({"budget"} 
 
 #: relative slack for comparing the engine's floating-point sums with the same formula evaluated here
 REL = 1e-9
+#: m: facets this close to a rest point carry the marker (the engine's crease rule holds it within 1 mm)
+CONTACT_RADIUS = 1e-3
 #: the slowest spin drawn (s)
 SLOWEST_PERIOD = 1000.0 * SECONDS_PER_HOUR
 CASTALIA = Path(__file__).resolve().parents[2].parent / "shared" / "shapes" / "castalia.obj"
@@ -250,6 +253,20 @@ class SurfaceOracle:
         _, _, tri = trimesh.proximity.closest_point(self.mesh, pts)
         return np.asarray(self.mesh.face_normals[tri])
 
+    def contact_normals(self, point: np.ndarray, radius: float) -> np.ndarray:
+        """Outward unit normals (K, 3) of every facet within ``radius`` (m) of one point: the facets that can
+        carry a marker resting there (one on a facet, two in a crease, more in a pit); the ellipsoid has one."""
+        pt = np.asarray(point, dtype=float).reshape(1, 3)
+        if self.mesh is None:
+            return self.normal(pt)
+        near = self.mesh.triangles_center - pt
+        # a facet's points lie within its circumradius of its centre: test only those that can be in reach
+        reach = np.linalg.norm(self.mesh.triangles - self.mesh.triangles_center[:, None, :], axis=2).max(axis=1)
+        cand = np.flatnonzero(np.linalg.norm(near, axis=1) <= reach + radius)
+        closest = trimesh.triangles.closest_point(self.mesh.triangles[cand], np.repeat(pt, len(cand), axis=0))
+        hit = cand[np.linalg.norm(closest - pt, axis=1) <= radius]
+        return np.asarray(self.mesh.face_normals[hit])
+
     def inside(self, points: np.ndarray, tolerance: float) -> np.ndarray:
         """True for points more than ``tolerance`` inside the body."""
         pts = np.atleast_2d(np.asarray(points, dtype=float))
@@ -433,6 +450,18 @@ def _first_trapping_impact(body: Body, opts: Options, imps) -> int | None:
     return None
 
 
+def static_friction_load(acceleration: np.ndarray, normals: np.ndarray, friction: float) -> tuple[float, float, int]:
+    """(unbalanced tangential load, friction that can hold it, facets that carry it) for a marker at rest.
+
+    The contact facets' normal reactions lambda_k >= 0 balance as much of the effective gravity ``acceleration``
+    as they can (non-negative least squares: -a ~ sum lambda_k n_k); what is left is tangent to every loaded facet
+    and must be carried by friction, at most ``friction`` x sum lambda_k (shared between the facets in proportion to
+    their loads). One facet gives the plain rule |a_t| <= mu (-a . n); a crease or pit, several.
+    """
+    lam, residual = scipy.optimize.nnls(np.asarray(normals, dtype=float).T, -np.asarray(acceleration, dtype=float))
+    return float(residual), friction * float(lam.sum()), int(np.count_nonzero(lam))
+
+
 def _settling_rules(body: Body, oracle: SurfaceOracle, opts: Options, r) -> list[str]:
     """A settled release settled by the rule, when and where the rule says, and (friction) at rest."""
     if r.n_impacts == 0:
@@ -454,12 +483,12 @@ def _settling_rules(body: Body, oracle: SurfaceOracle, opts: Options, r) -> list
     if d > opts.impact_tolerance:
         bad.append(f"rest-off-surface: the rest point after the slide lies {d:.3g} m from the surface "
                    f"(impact_tolerance {opts.impact_tolerance:g} m)")
-    n = oracle.normal(r.final_position)[0]
     a = body.effective_gravity(r.final_position)
-    an = float(a @ n)
-    tangential, hold = float(np.linalg.norm(a - an * n)), opts.friction * max(-an, 0.0)
+    tangential, hold, k = static_friction_load(a, oracle.contact_normals(r.final_position, CONTACT_RADIUS),
+                                               opts.friction)
     if not tangential <= hold * (1.0 + REL):
-        bad.append(f"static-friction: at rest where |a_t| {tangential:.6g} > mu N {hold:.6g} m/s^2")
+        bad.append(f"static-friction: at rest on {k} facet(s) where the unbalanced |a_t| {tangential:.6g} > "
+                   f"mu N {hold:.6g} m/s^2")
     return bad
 
 

@@ -151,6 +151,13 @@ def test_ellipsoid_releases_keep_the_documented_rules(case):
 
 @PROFILE
 @given(case=embedded_cases())
+# CI's derandomized draw of stop 15: a slide that ends at rest in a concave crease (facets 178/179 of the
+# subdivision-2 body), where neither facet alone holds the marker but both together do
+@example(case=(embedded_spec(8000.0, 1.0),
+               fz.Release(9.359660585904442e-245, -89.69912630452461, 1.0,
+                          (0.003159362214349268, 0.1810015504208665, -0.039784482925706764)),
+               fz.Options(0.7768698398515702, friction=0.07420709732425813, caps=tuple(sorted(POLYHEDRON_CAPS.items())),
+                          record=POLYHEDRON_CAPS["max_steps"])))
 def test_embedded_body_releases_keep_the_documented_rules(case):
     check(case)
 
@@ -204,3 +211,21 @@ def test_a_batch_equals_its_single_runs_bit_for_bit(batch):
     for i in range(len(pos)):
         single = simulate(body, pos[i], vel[i], e[i], friction=mu[i], **kw)
         assert _fields(out[i]) == _fields(single), f"release {i} differs between the batch and its single run"
+
+
+def test_static_friction_load_of_a_facet_a_crease_and_a_pit():
+    """The oracle's rest rule against hand-solved contacts: the plain facet rule, a symmetric V crease (the
+    normals carry all but the load along the crease line) and a pit of three facets (no friction needed)."""
+    a = np.array([0.3, 0.0, -1.0])  # m/s^2, tilted 16.7 deg off the facet normal z
+    load, hold, k = fz.static_friction_load(a, np.array([[0.0, 0.0, 1.0]]), 0.5)
+    assert (k, load, hold) == (1, pytest.approx(0.3, rel=1e-12), pytest.approx(0.5, rel=1e-12))
+    s = math.sqrt(0.5)
+    crease = np.array([[s, 0.0, s], [-s, 0.0, s]])  # a V along y: a_x and a_z are carried, a_y is not
+    load, hold, k = fz.static_friction_load(np.array([0.3, 0.2, -1.0]), crease, 0.1)
+    # -a = l1 n1 + l2 n2 + f e_y: l1 + l2 = sqrt(2) * 1.0, l1 - l2 = -sqrt(2) * 0.3
+    assert (k, load, hold) == (2, pytest.approx(0.2, rel=1e-12), pytest.approx(0.1 * math.sqrt(2.0), rel=1e-12))
+    pit = np.array([[s, 0.0, s], [-0.5 * s, 0.75**0.5 * s, s], [-0.5 * s, -(0.75**0.5) * s, s]])
+    load, hold, k = fz.static_friction_load(np.array([0.1, -0.1, -1.0]), pit, 0.0)
+    assert k == 3 and load == pytest.approx(0.0, abs=1e-12)
+    load, _, k = fz.static_friction_load(np.array([0.0, 0.0, 1.0]), crease, 0.5)  # pulled off the surface
+    assert (k, load) == (0, pytest.approx(1.0, rel=1e-12))
