@@ -3,6 +3,7 @@
 from collections import namedtuple
 
 import numpy as np
+import pytest
 from numba import njit, typeof
 
 from tmgym._borrow import StackRef, _borrowed_type, borrowed
@@ -68,6 +69,7 @@ def _gravity(m, pts):
     return out
 
 
+@pytest.mark.slow  # compiles both bodies' gravity kernels a second time, unborrowed (~70 s on 2 cores)
 def test_body_kernels_agree_bit_for_bit():
     rng = np.random.default_rng(3)
     for body in (Ellipsoid.nominal(), embedded_irregular()):

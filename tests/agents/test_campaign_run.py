@@ -467,6 +467,7 @@ def test_without_ray_local_runs_and_says_how_to_get_ray(tmp_path, reference, mon
     assert cli_main(["status", str(path)]) == 0
 
 
+@pytest.mark.slow  # ~2.5 min on a fresh machine: compiles the direct-sum engine and runs a 4,092-face direct sum
 def test_castalia_chunk_end_to_end(tmp_path):
     """One release on the real shape model (direct gravity: no field cache needed) through the whole path."""
     if not CASTALIA.exists():
