@@ -17,10 +17,12 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from tmgym.config_types import Flag, Integer, OptionalReal, Real, describe_validation_error, is_real_number
-from tmgym.envs.config import PROJECT_ROOT, TMReleaseConfig, load_config, resolve_path
+from tmgym.envs.config import TMReleaseConfig, load_config
+from tmgym.paths import config_dir, find_config
 from tmgym.yaml_io import read_yaml
 
-TRAIN_CONFIG_DIR = PROJECT_ROOT / "configs" / "train"
+#: the shipped training configs (``load_train_config("ppo_short")`` reads TRAIN_CONFIG_DIR / "ppo_short.yaml")
+TRAIN_CONFIG_DIR = config_dir("train")
 
 
 class _Strict(BaseModel):
@@ -161,20 +163,6 @@ class TrainConfig(_Strict):
                     policy_kwargs=self.policy_kwargs.to_sb3())
 
 
-def _train_file(name: str | Path) -> Path:
-    text = str(name)
-    if not text.endswith((".yaml", ".yml")) and "/" not in text:
-        path = TRAIN_CONFIG_DIR / f"{text}.yaml"
-        if not path.exists():
-            known = sorted(p.stem for p in TRAIN_CONFIG_DIR.glob("*.yaml"))
-            raise ValueError(f"config: no training config named {text!r}; known: {known}")
-        return path
-    path = resolve_path(text)
-    if not path.exists():
-        raise ValueError(f"config: file {str(path)!r} does not exist")
-    return path
-
-
 def load_train_config(config: "str | Path | dict[str, Any] | TrainConfig", **overrides: Any) -> TrainConfig:
     """A validated TrainConfig from a configs/train name, a YAML path or a dict, with top-level overrides.
 
@@ -187,7 +175,7 @@ def load_train_config(config: "str | Path | dict[str, Any] | TrainConfig", **ove
     elif isinstance(config, dict):
         data = dict(config)
     else:
-        path = _train_file(config)
+        path = find_config("train", config)
         source = str(path)
         data = read_yaml(path, mapping=True, what="training-config keys")
     data.update({k: v for k, v in overrides.items() if v is not None})

@@ -22,15 +22,13 @@ from __future__ import annotations
 import argparse
 import platform
 import time
-from pathlib import Path
 
 import numpy as np
 
 from tmgym.bodies import Ellipsoid, Polyhedron, embedded_irregular
+from tmgym.paths import shapes_dir
 from tmgym.sim import simulate_batch
 from tmgym.sim.simulate import DEFAULT_MAX_IMPACTS, DEFAULT_MAX_SLIDE_STEPS, DEFAULT_MAX_STEPS
-
-SHAPES = Path(__file__).resolve().parents[1].parent / "shared" / "shapes"
 
 
 def make_body(name: str):
@@ -41,7 +39,7 @@ def make_body(name: str):
     if name == "embedded":
         return embedded_irregular()
     if name in ("castalia", "castalia-grid"):
-        return Polyhedron.from_file(SHAPES / "castalia.obj", unit="km", field="grid" if name.endswith("grid") else "direct")
+        return Polyhedron.from_file(shapes_dir() / "castalia.obj", unit="km", field="grid" if name.endswith("grid") else "direct")
     raise ValueError(f"unknown body {name!r}")
 
 

@@ -38,8 +38,9 @@ import tempfile
 import time
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parents[1]
-CASTALIA = REPO.parent / "shared" / "shapes" / "castalia.obj"
+from tmgym.paths import shapes_dir
+
+CASTALIA = shapes_dir() / "castalia.obj"
 PAPER_SITES, PAPER_POLICIES, PAPER_RELEASES = 10_000, 4, 1_000
 
 

@@ -13,20 +13,18 @@ from __future__ import annotations
 import argparse
 import json
 import time
-from pathlib import Path
 
 import numpy as np
-
-CASTALIA = Path(__file__).resolve().parents[1].parent / "shared" / "shapes" / "castalia.obj"
 
 
 def load(name: str):
     """The shipped body (``embedded``) or the paper's Castalia scaled to 265 m (``castalia``), direct sum."""
     from tmgym.bodies import Polyhedron, embedded_irregular
+    from tmgym.paths import shapes_dir
 
     if name == "embedded":
         return embedded_irregular()
-    return Polyhedron.from_file(CASTALIA, unit="km", density=3000.0, rotation_period=19 * 3600.0, mean_radius=265.0)
+    return Polyhedron.from_file(shapes_dir() / "castalia.obj", unit="km", density=3000.0, rotation_period=19 * 3600.0, mean_radius=265.0)
 
 
 def main(argv=None) -> None:

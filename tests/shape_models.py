@@ -1,11 +1,14 @@
-"""Where the tests find real shape models: ../shared/shapes beside the checkout (never committed)."""
+"""Where the tests find real shape models: :func:`tmgym.paths.shapes_dir` (``$TMGYM_SHAPES_DIR``, else
+../shared/shapes beside the checkout; never committed)."""
 
 import os
 from pathlib import Path
 
 import pytest
 
-SHAPES = Path(__file__).resolve().parents[1].parent / "shared" / "shapes"
+from tmgym.paths import shapes_dir
+
+SHAPES = shapes_dir()
 
 
 def shape_model(name: str) -> Path:

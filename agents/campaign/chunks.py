@@ -18,8 +18,9 @@ import numpy as np
 
 from tmgym.bodies.sites import fibonacci_directions
 from tmgym.bodies.base import lat_lon_of
+from tmgym.envs.config import SiteList
 
-from .spec import CampaignSpec, GridSites, LatticeSites, ListSites, restitution_key
+from .spec import CampaignSpec, GridSites, LatticeSites, restitution_key
 
 
 @dataclass(frozen=True)
@@ -57,7 +58,7 @@ def site_coordinates(spec: CampaignSpec) -> tuple[np.ndarray, np.ndarray]:
         lon_c = -180.0 + (np.arange(s.n_lon) + 0.5) * (360.0 / s.n_lon)
         lat, lon = np.meshgrid(lat_c, lon_c, indexing="ij")
         return lat.ravel(), lon.ravel()
-    if isinstance(s, ListSites):
+    if isinstance(s, SiteList):
         arr = np.asarray(s.sites, dtype=float).reshape(-1, 2)
         return arr[:, 0].copy(), arr[:, 1].copy()
     raise TypeError(f"unknown site set {type(s).__name__}")  # pragma: no cover - pydantic rules it out

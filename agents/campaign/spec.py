@@ -10,7 +10,8 @@ Paths: a relative ``output_dir`` or ``report_dir`` (and the defaults ``results/c
 ``reports/campaigns/<name>``) is relative to the current working directory of the process that runs or
 reports, never to where the package is installed; absolute paths are used as given. Input paths (the
 spec itself, shape files, PPO models) are looked up in the working directory first, then in the project
-root, so the shipped ``configs/`` and ``../shared`` paths work from anywhere.
+root (:mod:`tmgym.paths`), so the shipped ``configs/`` and ``../shared`` paths work from anywhere; a spec
+may also be given by its name in ``configs/campaigns/`` (``nominal_small``).
 """
 
 from __future__ import annotations
@@ -24,9 +25,10 @@ from typing import Annotated, Any, Literal, Union
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from tmgym.envs.config import check_site_list, resolve_path
 from tmgym.config_types import Integer, Real
-from tmgym.yaml_io import read_yaml
+from tmgym.envs.config import SiteList
+from tmgym.paths import ConfigNotFoundError, find_config, resolve_path
+from tmgym.yaml_io import YAMLFileError, read_yaml
 
 #: Policies every campaign knows by name (see agents.policies.make_policy); anything else is a model path.
 BUILTIN_POLICIES = ("analytic", "nominal", "oracle")
@@ -56,27 +58,16 @@ def file_sha256(path: Path) -> str:
 def body_spec_dict(body: "str | dict[str, Any]") -> tuple[dict[str, Any], Path | None]:
     """A body entry as ``tmgym.bodies.load_body`` reads it: (the spec dict, the folder relative shape paths
     start from). ``body`` is a name (nominal, embedded_irregular, a configs/bodies stem), a body YAML path,
-    or a spec dict."""
-    from tmgym.bodies.registry import _BODY_CONFIGS, known_body_configs
+    or a spec dict (see :func:`tmgym.bodies.registry.read_body_spec`)."""
+    from tmgym.bodies.registry import known_body_configs, read_body_spec
 
-    if isinstance(body, dict):
-        return dict(body), None
-    if body == "nominal":
-        return {"kind": "ellipsoid", "nominal": True}, None
-    if body == "embedded_irregular":
-        return {"kind": "embedded_irregular"}, None
-    path = Path(body).expanduser()
-    if not path.suffix and (_BODY_CONFIGS / f"{body}.yaml").is_file():
-        path = _BODY_CONFIGS / f"{body}.yaml"
-    elif not path.is_absolute() and not path.exists():
-        path = resolve_path(body)
-    if path.suffix.lower() not in (".yaml", ".yml") or not path.is_file():
+    try:
+        return read_body_spec(body)
+    except YAMLFileError:
+        raise
+    except ValueError as exc:  # no such name or file (ConfigNotFoundError), or not a YAML
         raise ValueError(f"body {body!r} is not a body: give nominal, embedded_irregular, one of "
-                         f"{known_body_configs()} (configs/bodies), a body YAML path or a spec mapping")
-    data = read_yaml(path, mapping=True, what="body-spec keys")
-    if "body" in data and "kind" not in data:
-        data = data["body"]
-    return data, path.resolve().parent
+                         f"{known_body_configs()} (configs/bodies), a body YAML path or a spec mapping ({exc})") from None
 
 
 def shape_file(body: "str | dict[str, Any]") -> Path | None:
@@ -104,19 +95,8 @@ class GridSites(_Strict):
     n_lon: Integer = Field(ge=1, le=10_000)
 
 
-class ListSites(_Strict):
-    """An explicit list of [lat_deg, lon_deg] sites (site id = position in the list)."""
-
-    kind: Literal["list"] = "list"
-    sites: list[tuple[Real, Real]] = Field(min_length=1)
-
-    @field_validator("sites")
-    @classmethod
-    def _ranges(cls, sites: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        return check_site_list(sites)
-
-
-SiteSpec = Annotated[Union[LatticeSites, GridSites, ListSites], Field(discriminator="kind")]
+#: the sites of a campaign; ``kind: list`` is the environment's own site-list model (site id = position in the list)
+SiteSpec = Annotated[Union[LatticeSites, GridSites, SiteList], Field(discriminator="kind")]
 
 
 # --- policies -----------------------------------------------------------------------------------
@@ -395,9 +375,10 @@ def load_spec(source: "str | Path | dict[str, Any] | CampaignSpec", **overrides:
     elif isinstance(source, dict):
         data = dict(source)
     else:
-        path = resolve_path(source)
-        if not path.is_file():
-            raise SpecError(f"campaign spec {str(source)!r} does not exist (looked at {str(path)!r})")
+        try:
+            path = find_config("campaigns", source)
+        except ConfigNotFoundError as exc:
+            raise SpecError(str(exc)) from None
         where = str(path)
         try:
             data = read_yaml(path, mapping=True, what="campaign keys")

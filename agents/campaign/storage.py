@@ -33,6 +33,8 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 import yaml
 
+from tmgym.paths import PROJECT_ROOT
+
 from .chunks import Chunk
 from .spec import CampaignSpec, file_sha256
 
@@ -55,11 +57,10 @@ def code_version() -> dict[str, Any]:
     import tmgym
 
     out: dict[str, Any] = {"tmgym": tmgym.__version__}
-    root = Path(tmgym.__file__).resolve().parents[1]
     try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True,
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=PROJECT_ROOT, capture_output=True, text=True,
                                 timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root,
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=PROJECT_ROOT,
                                capture_output=True, text=True, timeout=10, check=True).stdout.strip() != ""
         out.update(git_commit=commit, git_dirty=dirty)
     except (OSError, subprocess.SubprocessError):

@@ -24,9 +24,9 @@ from agents.campaign.cli import main as cli_main
 from agents.campaign.worker import run_chunk
 
 from campaign_helpers import require, start_ray_head, stop_ray_head
+from shape_models import shape_model
 
 REPO = Path(__file__).resolve().parents[2]
-CASTALIA = REPO.parent / "shared" / "shapes" / "castalia.obj"
 
 
 def tiny(tmp_path: Path, name: str = "tiny", **kw) -> dict:
@@ -469,18 +469,15 @@ def test_without_ray_local_runs_and_says_how_to_get_ray(tmp_path, reference, mon
 
 def test_castalia_chunk_end_to_end(tmp_path):
     """One release on the real shape model (direct gravity: no field cache needed) through the whole path."""
-    if not CASTALIA.exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"shape model {CASTALIA} is missing (CI is set, so this cannot be skipped)")
-        pytest.skip(f"shape model {CASTALIA} not available")
-    body = {"kind": "polyhedron", "path": str(CASTALIA), "unit": "km", "mean_radius": 265.0, "density": 3000.0,
+    castalia = shape_model("castalia.obj")
+    body = {"kind": "polyhedron", "path": str(castalia), "unit": "km", "mean_radius": 265.0, "density": 3000.0,
             "rotation_period": 68400.0, "field": "direct"}
     spec = tiny(tmp_path, name="cas", body=body, sites={"kind": "list", "sites": [[0, 90]]}, policies=["analytic"],
                 restitution=[0.1], releases_per_site=1, chunk_size=1)
     s = run_campaign(spec, executor="serial", progress=False)
     assert s.written == 1
     root = tmp_path / "cas"
-    assert storage.read_manifest(root)["body"]["sha256"] == hashlib.sha256(CASTALIA.read_bytes()).hexdigest()
+    assert storage.read_manifest(root)["body"]["sha256"] == hashlib.sha256(castalia.read_bytes()).hexdigest()
     row = read_dataset(root).iloc[0]
     site = storage.read_sites(root).iloc[0]
     assert row["status"] == "settled" and np.isfinite(row["settling_time"]) and row["miss_distance"] < 200.0

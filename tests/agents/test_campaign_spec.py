@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +12,9 @@ from agents.campaign.cli import main as cli_main
 from agents.campaign.spec import restitution_key
 from tmgym.bodies import Ellipsoid, fibonacci_sites
 
+from shape_models import shape_model
+
 REPO = Path(__file__).resolve().parents[2]
-CASTALIA = REPO.parent / "shared" / "shapes" / "castalia.obj"
 
 
 def base(tmp_path: Path, **kw) -> dict:
@@ -28,12 +28,9 @@ def base(tmp_path: Path, **kw) -> dict:
 def test_shipped_configs_load():
     small = load_spec(REPO / "configs/campaigns/nominal_small.yaml")
     assert small.n_chunks == small.n_sites * len(small.policies) * len(small.restitution) * small.blocks_per_site
-    if not CASTALIA.exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"shape model {CASTALIA} is missing (CI is set, so this cannot be skipped)")
-        pytest.skip(f"shape model {CASTALIA} not available")
+    castalia = shape_model("castalia.obj")
     cas = load_spec(REPO / "configs/campaigns/castalia.yaml")
-    assert cas.body_kind == "polyhedron" and cas.shape_file == CASTALIA.resolve()
+    assert cas.body_kind == "polyhedron" and cas.shape_file.read_bytes() == castalia.read_bytes()
 
 
 @pytest.mark.parametrize("change, key, words", [

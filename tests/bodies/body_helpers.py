@@ -2,12 +2,9 @@
 
 import importlib
 import os
-from pathlib import Path
 
 import pytest
-from shape_models import shape_model
-
-SHAPES = Path(__file__).resolve().parents[2].parent / "shared" / "shapes"
+from shape_models import SHAPES, shape_model  # noqa: F401  (SHAPES: for the tests that import it from here)
 
 
 shape = shape_model  # a real shape model: fail under CI, skip elsewhere, when it is missing

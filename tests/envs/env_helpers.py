@@ -8,7 +8,6 @@ import pytest
 from shape_models import shape_model
 
 REPO = Path(__file__).resolve().parents[2]
-SHAPES = REPO.parent / "shared" / "shapes"
 
 
 shape_file = shape_model  # a real shape model: fail under CI, skip elsewhere, when it is missing

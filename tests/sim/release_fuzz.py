@@ -28,7 +28,6 @@ import functools
 import inspect
 import math
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import scipy.optimize
@@ -38,6 +37,7 @@ from tmgym.bodies import Ellipsoid, Polyhedron, embedded_irregular
 from tmgym.bodies.base import Body, local_frame
 from tmgym.constants import SECONDS_PER_HOUR
 from tmgym.sim import simulate
+from tmgym.paths import shapes_dir
 from tmgym.sim.engine import STATUS_NAMES
 
 #: keywords of :func:`tmgym.sim.simulate` this engine has (the per-trajectory budgets of issue #17 are new)
@@ -51,7 +51,8 @@ REL = 1e-9
 CONTACT_RADIUS = 1e-3
 #: the slowest spin drawn (s)
 SLOWEST_PERIOD = 1000.0 * SECONDS_PER_HOUR
-CASTALIA = Path(__file__).resolve().parents[2].parent / "shared" / "shapes" / "castalia.obj"
+#: the real shape model (see tmgym.paths.shapes_dir; this module is also imported by scripts/stress_sim.py)
+CASTALIA = shapes_dir() / "castalia.obj"
 
 
 def budget_keywords(max_steps: int, max_impacts: int, max_slide_steps: int) -> dict[str, int]:

@@ -12,7 +12,9 @@ All take ``density`` (kg/m^3), the spin as ``rotation_period`` (s) or ``rotation
 ranges are those of :mod:`tmgym.bodies.base`. Numbers may not be booleans, flags must be booleans. The
 irregular kinds take ``field: grid | direct`` and ``grid`` options
 (see :class:`tmgym.bodies.field_grid.FieldGridSpec`). Relative shape paths are read from the YAML
-file's folder, then the working directory, then the project root.
+file's folder, then the working directory, then the project root, and last by file name in the shape-model
+folder (:func:`tmgym.paths.shapes_dir`, ``$TMGYM_SHAPES_DIR``). Names and paths of body YAML files are
+resolved by :func:`tmgym.paths.find_config`.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, StrictBool,
                       ValidationError, field_validator, model_validator)
 
 from ..constants import SECONDS_PER_HOUR
+from ..paths import ConfigNotFoundError, find_config, find_file, known_configs, shapes_dir
 from ..yaml_io import read_yaml
 from .base import MIN_ROTATION_PERIOD_S, SIZE_RANGE_M, Body, check_density, check_range, rotation_rate
 
@@ -43,8 +46,8 @@ def _check_size(value: float | None, name: str) -> float | None:
     return None if value is None else check_range(value, name, *SIZE_RANGE_M, "m")
 
 
-_PROJECT_ROOT = Path(__file__).resolve().parents[2]
-_BODY_CONFIGS = _PROJECT_ROOT / "configs" / "bodies"
+#: body names that need no file: the paper's nominal ellipsoid and the shipped irregular body
+BUILTIN_BODIES = {"nominal": {"kind": "ellipsoid", "nominal": True}, "embedded_irregular": {"kind": "embedded_irregular"}}
 
 
 class _Spec(BaseModel):
@@ -181,17 +184,13 @@ _ADAPTER: TypeAdapter = TypeAdapter(BodySpec)
 
 
 def resolve_shape_path(path: str, base_dir: Path | None = None) -> Path:
-    """The shape file ``path``: absolute, or relative to ``base_dir``, the working directory or the project root."""
-    p = Path(path).expanduser()
-    if p.is_absolute():
-        candidates = [p]
-    else:
-        candidates = ([base_dir / p] if base_dir else []) + [Path.cwd() / p, _PROJECT_ROOT / p]
-    for c in candidates:
-        if c.is_file():
-            return c.resolve()
-    raise FileNotFoundError(f"shape file {path!r} not found (looked at {', '.join(str(c) for c in candidates)}); "
-                            "real shape models are not in the repository - see the README on where to get them")
+    """The shape file ``path``: absolute, or relative to ``base_dir``, the working directory or the project root,
+    else the file of that name in :func:`tmgym.paths.shapes_dir`. FileNotFoundError names every place looked at."""
+    try:
+        return find_file(path, base_dir, what="shape file", also=[shapes_dir()])
+    except ConfigNotFoundError as exc:
+        raise ConfigNotFoundError(f"{exc}; real shape models are not in the repository - see the README on where "
+                                  "to get them") from None
 
 
 def parse_body_spec(spec: dict[str, Any]) -> EllipsoidSpec | EmbeddedSpec | PolyhedronSpec:
@@ -206,32 +205,44 @@ def parse_body_spec(spec: dict[str, Any]) -> EllipsoidSpec | EmbeddedSpec | Poly
         raise ValueError(f"invalid body spec: {exc}") from None
 
 
+def read_body_spec(spec: dict[str, Any] | str | Path) -> tuple[dict[str, Any], Path | None]:
+    """A body entry as a spec dict, and the folder its relative shape path starts from (None: no file).
+
+    ``spec`` is a spec dict, a built-in name (nominal, embedded_irregular), the name of a file in configs/bodies
+    (e.g. "castalia") or the path of a body YAML (whose spec may sit under a top-level ``body`` key). Raises
+    ConfigNotFoundError (a FileNotFoundError and a ValueError) naming the known names when there is no such body.
+    """
+    if isinstance(spec, dict):
+        return dict(spec), None
+    if not isinstance(spec, (str, Path)):
+        raise ValueError(f"a body is a spec mapping, a name or a body YAML path, got {type(spec).__name__}")
+    if str(spec) in BUILTIN_BODIES:
+        return dict(BUILTIN_BODIES[str(spec)]), None
+    if Path(spec).suffix and Path(spec).suffix.lower() not in (".yaml", ".yml"):
+        raise ValueError(f"a body is a spec mapping, a name or a body YAML; {str(spec)!r} is neither "
+                         f"(known names: {', '.join(known_body_names())})")
+    try:
+        path = find_config("bodies", spec)
+    except ConfigNotFoundError as exc:
+        raise ConfigNotFoundError(f"{exc} (built-in names: {', '.join(BUILTIN_BODIES)})") from None
+    data = read_yaml(path, mapping=True, what="body-spec keys")
+    if "body" in data and "kind" not in data:
+        data = data["body"]
+    return data, path.parent
+
+
 def load_body(spec: dict[str, Any] | str | Path) -> Body:
     """A Body from a spec dict, a body YAML path, or a name: "nominal", "embedded_irregular", or the stem of a
-    file in configs/bodies (e.g. "castalia")."""
-    base_dir = None
-    if isinstance(spec, (str, Path)):
-        s = str(spec)
-        if s == "nominal":
-            spec = {"kind": "ellipsoid", "nominal": True}
-        elif s == "embedded_irregular":
-            spec = {"kind": "embedded_irregular"}
-        else:
-            path = Path(s).expanduser()
-            if not path.suffix and (_BODY_CONFIGS / f"{s}.yaml").is_file():
-                path = _BODY_CONFIGS / f"{s}.yaml"
-            if path.suffix.lower() not in (".yaml", ".yml"):
-                raise ValueError(f"load_body takes a dict, a body YAML or a name; {s!r} is neither "
-                                 f"(known names: nominal, embedded_irregular, {', '.join(known_body_configs())})")
-            if not path.is_file():
-                raise FileNotFoundError(f"body config {s!r} not found")
-            spec = read_yaml(path, mapping=True, what="body-spec keys")
-            base_dir = path.resolve().parent
-            if "body" in spec and "kind" not in spec:
-                spec = spec["body"]
-    return parse_body_spec(spec).build(base_dir)
+    file in configs/bodies (e.g. "castalia"); see :func:`read_body_spec`."""
+    data, base_dir = read_body_spec(spec)
+    return parse_body_spec(data).build(base_dir)
 
 
 def known_body_configs() -> list[str]:
     """Names of the body YAML files in configs/bodies."""
-    return sorted(p.stem for p in _BODY_CONFIGS.glob("*.yaml"))
+    return known_configs("bodies")
+
+
+def known_body_names() -> list[str]:
+    """Every body name :func:`load_body` takes: the built-in ones, then those of configs/bodies."""
+    return [*BUILTIN_BODIES, *known_body_configs()]

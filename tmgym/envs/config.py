@@ -19,10 +19,16 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..bodies.base import Body
 from ..config_types import Integer, Real, describe_validation_error, is_real_number
+from ..paths import PROJECT_ROOT, config_dir, find_config
+from ..paths import resolve_path as _resolve_path
 from ..yaml_io import read_yaml
 
-PROJECT_ROOT = Path(__file__).resolve().parents[2]
-ENV_CONFIG_DIR = PROJECT_ROOT / "configs" / "envs"
+__all__ = ["BoxSites", "FixedSite", "NoiseConfig", "PROJECT_ROOT", "RELEASE_DIMENSIONS", "ReleaseConfig",
+           "RewardCliffWarning", "RewardConfig", "SiteList", "SitesConfig", "SplitSiteList", "TMReleaseConfig",
+           "UniformSites", "check_site_list", "load_config", "max_time_cost", "resolve_path"]
+
+#: the environment variants (``config="castalia"`` is ENV_CONFIG_DIR / "castalia.yaml")
+ENV_CONFIG_DIR = config_dir("envs")
 
 #: The six release parameters, in the order of the action vector (pinned ones are left out).
 RELEASE_DIMENSIONS = ("offset_east_m", "offset_north_m", "altitude_m", "speed_down_mps",
@@ -69,8 +75,11 @@ class FixedSite(_Strict):
     lon_deg: Real = Field(ge=-360.0, le=360.0)
 
 
-class SiteList(_SplitMixin):
-    """An explicit list of [lat_deg, lon_deg] sites."""
+class SiteList(_Strict):
+    """An explicit list of [lat_deg, lon_deg] sites (site id = position in the list).
+
+    The one site-list model: the environment's (as :class:`SplitSiteList`) and the campaigns'.
+    """
 
     kind: Literal["list"] = "list"
     sites: list[tuple[Real, Real]] = Field(min_length=1)
@@ -79,6 +88,10 @@ class SiteList(_SplitMixin):
     @classmethod
     def _latitudes(cls, sites: list[tuple[float, float]]) -> list[tuple[float, float]]:
         return check_site_list(sites)
+
+
+class SplitSiteList(SiteList, _SplitMixin):
+    """The environment's site list: a :class:`SiteList` with its train/held-out split."""
 
 
 class UniformSites(_SplitMixin):
@@ -116,7 +129,7 @@ class BoxSites(_SplitMixin):
         return v
 
 
-SitesConfig = Annotated[Union[FixedSite, SiteList, UniformSites, BoxSites], Field(discriminator="kind")]
+SitesConfig = Annotated[Union[FixedSite, SplitSiteList, UniformSites, BoxSites], Field(discriminator="kind")]
 
 
 class ReleaseConfig(_Strict):
@@ -265,25 +278,9 @@ def _merge(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
 
 
 def resolve_path(path: str | Path) -> Path:
-    """A path as given if it exists (absolute or from the working directory), else from the project root."""
-    p = Path(path).expanduser()
-    if p.is_absolute() or p.exists():
-        return p
-    return PROJECT_ROOT / p
-
-
-def _config_file(name: str | Path) -> Path:
-    text = str(name)
-    if not text.endswith((".yaml", ".yml")) and "/" not in text and "\\" not in text:
-        path = ENV_CONFIG_DIR / f"{text}.yaml"  # a variant name, e.g. "nominal"
-        if not path.exists():
-            known = sorted(p.stem for p in ENV_CONFIG_DIR.glob("*.yaml"))
-            raise ValueError(f"config: no environment variant named {text!r}; known: {known}")
-        return path
-    path = resolve_path(text)
-    if not path.exists():
-        raise ValueError(f"config: file {str(path)!r} does not exist")
-    return path
+    """A path as given if it exists (absolute or from the working directory), else from the project root
+    (kept for callers of this module; see :func:`tmgym.paths.resolve_path`)."""
+    return _resolve_path(path)
 
 
 def load_config(config: "str | Path | dict[str, Any] | TMReleaseConfig | None" = None,
@@ -306,7 +303,7 @@ def load_config(config: "str | Path | dict[str, Any] | TMReleaseConfig | None" =
     elif isinstance(config, dict):
         data = copy.deepcopy(config)
     elif isinstance(config, (str, Path)):
-        path = _config_file(config)
+        path = find_config("envs", config)
         source = str(path)
         data = read_yaml(path, mapping=True, what="environment-config keys")
     else:

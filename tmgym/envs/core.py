@@ -22,7 +22,7 @@ from ..bodies.geodesy import surface_distance
 from ..config_types import real_array
 from ..sim import BatchResult, simulate_batch
 from . import observation as _obs
-from .config import TMReleaseConfig, resolve_path
+from .config import TMReleaseConfig
 from .release import ActionScaling, check_actions, release_state
 from .reward import INVALID, SETTLED, STATUS_NAMES, reward
 from .site_pool import SitePool, SiteTable, build_site_pool, checked_layout, site_table
@@ -71,14 +71,11 @@ def check_reset_options(options: Any, n: int) -> dict[str, np.ndarray]:
 
 @functools.lru_cache(maxsize=8)
 def _cached_body(spec_json: str) -> Body:
+    """The body of a spec (a name, a body YAML path or a spec dict); files are found by tmgym.paths' lookup:
+    the working directory, then the project root."""
     from ..bodies import load_body
 
-    spec = json.loads(spec_json)
-    if isinstance(spec, str):  # a name ("nominal", "castalia", ...) or a body YAML path
-        return load_body(str(resolve_path(spec)) if spec.endswith((".yaml", ".yml")) else spec)
-    if isinstance(spec.get("path"), str):  # a shape file, from the working directory or the project root
-        spec = {**spec, "path": str(resolve_path(spec["path"]))}
-    return load_body(spec)
+    return load_body(json.loads(spec_json))
 
 
 def make_body(spec: "str | dict[str, Any] | Body") -> Body:

@@ -9,7 +9,8 @@ the simulator's compute budget (status "budget": its integration steps, impacts 
 spent, see :mod:`tmgym.sim.engine`) is scored like a time-out, -timeout_penalty: in both the marker
 had not settled when the simulation stopped.
 
-Status codes 0-3 are the simulator's (:data:`tmgym.sim.engine.STATUS_NAMES`); INVALID (4) is the
+Status codes 0-3 are the simulator's, taken from :mod:`tmgym.sim.engine` (SETTLED, ESCAPED, TIMEOUT,
+BUDGET and their :data:`tmgym.sim.engine.STATUS_NAMES`); INVALID, the code after them (4), is the
 environment's own, for a release it refused to simulate.
 """
 
@@ -17,10 +18,16 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..sim.engine import BUDGET, ESCAPED, SETTLED, TIMEOUT
+from ..sim.engine import STATUS_NAMES as SIMULATOR_STATUS_NAMES
 from .config import RewardConfig
 
-SETTLED, ESCAPED, TIMEOUT, BUDGET, INVALID = 0, 1, 2, 3, 4
-STATUS_NAMES = np.array(["settled", "escaped", "timeout", "budget", "invalid"], dtype=object)
+__all__ = ["BUDGET", "ESCAPED", "INVALID", "SETTLED", "STATUS_NAMES", "TIMEOUT", "reward"]
+
+#: a release the environment refused to simulate (its point inside the body): the code after the simulator's
+INVALID = len(SIMULATOR_STATUS_NAMES)
+#: the name of each status code, the simulator's then "invalid" (an object array, indexed by code)
+STATUS_NAMES = np.array([*SIMULATOR_STATUS_NAMES, "invalid"], dtype=object)
 
 
 def reward(status_code: np.ndarray, settling_time_s: np.ndarray, miss_m: np.ndarray,

@@ -19,6 +19,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 from scipy.stats import truncnorm
 
+from ..paths import find_config
 from ..yaml_io import read_yaml
 from .bag_of_balls import simulate_marker_impact
 
@@ -71,8 +72,9 @@ class MarkerDesign(BaseModel):
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "MarkerDesign":
-        """Load and validate a design from a YAML mapping with the field names above."""
-        return cls(**read_yaml(path, mapping=True, what="MarkerDesign fields"))
+        """Load and validate a design from a YAML mapping with the field names above: a configs/marker name
+        (``"paper_1dof"``) or a YAML path (from the working directory, then the project root)."""
+        return cls(**read_yaml(find_config("marker", path), mapping=True, what="MarkerDesign fields"))
 
 
 def _truncated_normal(rng: np.random.Generator, mean: float, sd: float, n: int) -> np.ndarray:
