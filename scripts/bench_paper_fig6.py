@@ -18,9 +18,8 @@ import time
 import numpy as np
 
 from agents.reports.paper import releases
-from tmgym._parallel import default_threads
 from tmgym.bodies import Ellipsoid, fibonacci_sites
-from tmgym.sim import simulate_batch
+from tmgym.sim import default_threads, simulate_batch
 from tmgym.sim.reference import simulate_reference
 
 

@@ -74,3 +74,14 @@ def test_the_shapes_folder_follows_the_environment_variable(tmp_path, monkeypatc
     assert find_file("no/such/dir/cube.obj", also=[paths.shapes_dir()]) == (tmp_path / "cube.obj").resolve()
     with pytest.raises(FileNotFoundError, match="shape file 'no/such/dir/cone.obj' not found"):
         find_file("no/such/dir/cone.obj", what="shape file", also=[paths.shapes_dir()])
+
+
+def test_a_body_finds_its_shape_file_by_name_in_the_shapes_folder(tmp_path, monkeypatch):
+    from tmgym.bodies.registry import resolve_shape_path
+
+    monkeypatch.setenv(paths.SHAPES_DIR_ENV, str(tmp_path))
+    monkeypatch.chdir(tmp_path.parent)
+    (tmp_path / "rock.obj").write_text("v 0 0 0\n")
+    assert resolve_shape_path("../nowhere/rock.obj") == (tmp_path / "rock.obj").resolve()
+    with pytest.raises(FileNotFoundError, match=r"'../nowhere/pebble.obj' not found .*real shape models are not in"):
+        resolve_shape_path("../nowhere/pebble.obj")

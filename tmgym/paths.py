@@ -63,13 +63,24 @@ def shapes_dir() -> Path:
     return Path(override).expanduser() if override else PROJECT_ROOT.parent / "shared" / "shapes"
 
 
+def _distinct(candidates: list[Path]) -> list[Path]:
+    """``candidates`` without the later ones that name the same place (e.g. the working directory is the root)."""
+    seen: set[Path] = set()
+    out = []
+    for c in candidates:
+        if c.resolve() not in seen:
+            seen.add(c.resolve())
+            out.append(c)
+    return out
+
+
 def candidate_paths(path: str | Path, base_dir: str | Path | None = None) -> list[Path]:
     """Where a relative ``path`` is looked for, in order: ``base_dir``, the working directory, the project root
     (an absolute path: only itself)."""
     p = Path(path).expanduser()
     if p.is_absolute():
         return [p]
-    return ([Path(base_dir) / p] if base_dir is not None else []) + [Path.cwd() / p, PROJECT_ROOT / p]
+    return _distinct(([Path(base_dir) / p] if base_dir is not None else []) + [Path.cwd() / p, PROJECT_ROOT / p])
 
 
 def resolve_path(path: str | Path, base_dir: str | Path | None = None) -> Path:
@@ -84,7 +95,7 @@ def find_file(path: str | Path, base_dir: str | Path | None = None, what: str = 
     the folders ``also``), resolved; ConfigNotFoundError naming ``what``, ``path`` and every place looked at."""
     candidates = candidate_paths(path, base_dir)
     if not Path(path).expanduser().is_absolute():
-        candidates += [Path(folder) / Path(path).name for folder in also]
+        candidates = _distinct(candidates + [Path(folder) / Path(path).name for folder in also])
     for c in candidates:
         if c.is_file():
             return c.resolve()

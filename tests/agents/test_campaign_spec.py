@@ -33,6 +33,25 @@ def test_shipped_configs_load():
     assert cas.body_kind == "polyhedron" and cas.shape_file.read_bytes() == castalia.read_bytes()
 
 
+def test_a_shipped_spec_loads_by_name_as_by_path():
+    assert load_spec("nominal_small") == load_spec(REPO / "configs/campaigns/nominal_small.yaml")
+    with pytest.raises(SpecError, match=r"no campaign spec named 'nominal_smal'.*known: \['castalia', 'nominal_small'\]"):
+        load_spec("nominal_smal")
+
+
+def test_list_sites_are_the_environments_site_list_model(tmp_path):
+    """One site-list model: a campaign's ``kind: list`` sites validate into tmgym's SiteList, whose list the
+    environment config takes as it is (the environment adds only its train/held-out split)."""
+    from tmgym.envs.config import SiteList, load_config
+
+    spec = load_spec(base(tmp_path))
+    assert type(spec.sites) is SiteList
+    env = load_config(None, sites=spec.sites.model_dump())
+    assert isinstance(env.sites, SiteList) and env.sites.sites == spec.sites.sites == [(0, 0), (10, 20), (-30, 100)]
+    with pytest.raises(SpecError, match="holdout_fraction"):  # a campaign runs every site: no split to set
+        load_spec(base(tmp_path, sites={"kind": "list", "sites": [[0, 0]], "holdout_fraction": 0.5}))
+
+
 @pytest.mark.parametrize("change, key, words", [
     ({"policies": ["analytic", "greedy"]}, "policies", "unknown policy 'greedy'"),
     ({"policies": ["analytic", "runs/none/model.zip"]}, "policies", "does not exist"),

@@ -224,7 +224,7 @@ def read_body_spec(spec: dict[str, Any] | str | Path) -> tuple[dict[str, Any], P
     try:
         path = find_config("bodies", spec)
     except ConfigNotFoundError as exc:
-        raise ConfigNotFoundError(f"{exc} (built-in names: {', '.join(BUILTIN_BODIES)})") from None
+        raise ConfigNotFoundError(f"{exc}; built-in names: {list(BUILTIN_BODIES)}") from None
     data = read_yaml(path, mapping=True, what="body-spec keys")
     if "body" in data and "kind" not in data:
         data = data["body"]
@@ -245,4 +245,4 @@ def known_body_configs() -> list[str]:
 
 def known_body_names() -> list[str]:
     """Every body name :func:`load_body` takes: the built-in ones, then those of configs/bodies."""
-    return [*BUILTIN_BODIES, *known_body_configs()]
+    return list(dict.fromkeys([*BUILTIN_BODIES, *known_body_configs()]))
