@@ -39,7 +39,8 @@ def make_body(name: str):
     if name == "embedded":
         return embedded_irregular()
     if name in ("castalia", "castalia-grid"):
-        return Polyhedron.from_file(shapes_dir() / "castalia.obj", unit="km", field="grid" if name.endswith("grid") else "direct")
+        return Polyhedron.from_file(shapes_dir() / "castalia.obj", unit="km",
+                                    field="grid" if name.endswith("grid") else "direct")
     raise ValueError(f"unknown body {name!r}")
 
 

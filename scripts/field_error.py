@@ -24,7 +24,8 @@ def load(name: str):
 
     if name == "embedded":
         return embedded_irregular()
-    return Polyhedron.from_file(shapes_dir() / "castalia.obj", unit="km", density=3000.0, rotation_period=19 * 3600.0, mean_radius=265.0)
+    return Polyhedron.from_file(shapes_dir() / "castalia.obj", unit="km", density=3000.0, rotation_period=19 * 3600.0,
+                                mean_radius=265.0)
 
 
 def main(argv=None) -> None:

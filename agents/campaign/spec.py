@@ -67,7 +67,8 @@ def body_spec_dict(body: "str | dict[str, Any]") -> tuple[dict[str, Any], Path |
         raise
     except ValueError as exc:  # no such name or file (ConfigNotFoundError), or not a YAML
         raise ValueError(f"body {body!r} is not a body: give nominal, embedded_irregular, one of "
-                         f"{known_body_configs()} (configs/bodies), a body YAML path or a spec mapping ({exc})") from None
+                         f"{known_body_configs()} (configs/bodies), a body YAML path or a spec mapping "
+                         f"({exc})") from None
 
 
 def shape_file(body: "str | dict[str, Any]") -> Path | None:

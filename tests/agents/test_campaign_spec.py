@@ -35,7 +35,7 @@ def test_shipped_configs_load():
 
 def test_a_shipped_spec_loads_by_name_as_by_path():
     assert load_spec("nominal_small") == load_spec(REPO / "configs/campaigns/nominal_small.yaml")
-    with pytest.raises(SpecError, match=r"no campaign spec named 'nominal_smal'.*known: \['castalia', 'nominal_small'\]"):
+    with pytest.raises(SpecError, match=r"no campaign spec named 'nominal_smal'.*known: \['castalia', 'nom"):
         load_spec("nominal_smal")
 
 

@@ -47,7 +47,8 @@ def _check_size(value: float | None, name: str) -> float | None:
 
 
 #: body names that need no file: the paper's nominal ellipsoid and the shipped irregular body
-BUILTIN_BODIES = {"nominal": {"kind": "ellipsoid", "nominal": True}, "embedded_irregular": {"kind": "embedded_irregular"}}
+BUILTIN_BODIES = {"nominal": {"kind": "ellipsoid", "nominal": True},
+                  "embedded_irregular": {"kind": "embedded_irregular"}}
 
 
 class _Spec(BaseModel):

@@ -19,13 +19,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from ..bodies.base import Body
 from ..config_types import Integer, Real, describe_validation_error, is_real_number
-from ..paths import PROJECT_ROOT, config_dir, find_config
-from ..paths import resolve_path as _resolve_path
+from ..paths import PROJECT_ROOT, config_dir, find_config, resolve_path  # noqa: F401  (re-exported)
 from ..yaml_io import read_yaml
 
-__all__ = ["BoxSites", "FixedSite", "NoiseConfig", "PROJECT_ROOT", "RELEASE_DIMENSIONS", "ReleaseConfig",
-           "RewardCliffWarning", "RewardConfig", "SiteList", "SitesConfig", "SplitSiteList", "TMReleaseConfig",
-           "UniformSites", "check_site_list", "load_config", "max_time_cost", "resolve_path"]
+__all__ = ["BoxSites", "ENV_CONFIG_DIR", "FixedSite", "NoiseConfig", "PROJECT_ROOT", "RELEASE_DIMENSIONS",
+           "ReleaseConfig", "RewardCliffWarning", "RewardConfig", "SiteList", "SitesConfig", "SplitSiteList",
+           "TMReleaseConfig", "UniformSites", "check_site_list", "load_config", "max_time_cost", "resolve_path"]
 
 #: the environment variants (``config="castalia"`` is ENV_CONFIG_DIR / "castalia.yaml")
 ENV_CONFIG_DIR = config_dir("envs")
@@ -275,12 +274,6 @@ def _merge(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
         else:
             out[key] = value
     return out
-
-
-def resolve_path(path: str | Path) -> Path:
-    """A path as given if it exists (absolute or from the working directory), else from the project root
-    (kept for callers of this module; see :func:`tmgym.paths.resolve_path`)."""
-    return _resolve_path(path)
 
 
 def load_config(config: "str | Path | dict[str, Any] | TMReleaseConfig | None" = None,
