@@ -1,4 +1,5 @@
-"""Shared by the body tests: real shape models from ../shared/shapes beside the checkout, optional oracles."""
+"""Shared by the body tests: real shape models (tests/shape_models.py: ``$TMGYM_SHAPES_DIR``, else ../shared/shapes
+beside the checkout), optional oracles."""
 
 import importlib
 import os
