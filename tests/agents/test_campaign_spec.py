@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import numpy as np
@@ -13,8 +12,9 @@ from agents.campaign.cli import main as cli_main
 from agents.campaign.spec import restitution_key
 from tmgym.bodies import Ellipsoid, fibonacci_sites
 
+from shape_models import shape_model
+
 REPO = Path(__file__).resolve().parents[2]
-CASTALIA = REPO.parent / "shared" / "shapes" / "castalia.obj"
 
 
 def base(tmp_path: Path, **kw) -> dict:
@@ -28,12 +28,28 @@ def base(tmp_path: Path, **kw) -> dict:
 def test_shipped_configs_load():
     small = load_spec(REPO / "configs/campaigns/nominal_small.yaml")
     assert small.n_chunks == small.n_sites * len(small.policies) * len(small.restitution) * small.blocks_per_site
-    if not CASTALIA.exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"shape model {CASTALIA} is missing (CI is set, so this cannot be skipped)")
-        pytest.skip(f"shape model {CASTALIA} not available")
+    castalia = shape_model("castalia.obj")
     cas = load_spec(REPO / "configs/campaigns/castalia.yaml")
-    assert cas.body_kind == "polyhedron" and cas.shape_file == CASTALIA.resolve()
+    assert cas.body_kind == "polyhedron" and cas.shape_file.read_bytes() == castalia.read_bytes()
+
+
+def test_a_shipped_spec_loads_by_name_as_by_path():
+    assert load_spec("nominal_small") == load_spec(REPO / "configs/campaigns/nominal_small.yaml")
+    with pytest.raises(SpecError, match=r"no campaign spec named 'nominal_smal'.*known: \['castalia', 'nom"):
+        load_spec("nominal_smal")
+
+
+def test_list_sites_are_the_environments_site_list_model(tmp_path):
+    """One site-list model: a campaign's ``kind: list`` sites validate into tmgym's SiteList, whose list the
+    environment config takes as it is (the environment adds only its train/held-out split)."""
+    from tmgym.envs.config import SiteList, load_config
+
+    spec = load_spec(base(tmp_path))
+    assert type(spec.sites) is SiteList
+    env = load_config(None, sites=spec.sites.model_dump())
+    assert isinstance(env.sites, SiteList) and env.sites.sites == spec.sites.sites == [(0, 0), (10, 20), (-30, 100)]
+    with pytest.raises(SpecError, match="holdout_fraction"):  # a campaign runs every site: no split to set
+        load_spec(base(tmp_path, sites={"kind": "list", "sites": [[0, 0]], "holdout_fraction": 0.5}))
 
 
 @pytest.mark.parametrize("change, key, words", [

@@ -1,13 +1,11 @@
-"""Shared by the body tests: real shape models from ../shared/shapes beside the checkout, optional oracles."""
+"""Shared by the body tests: real shape models (tests/shape_models.py: ``$TMGYM_SHAPES_DIR``, else ../shared/shapes
+beside the checkout), optional oracles."""
 
 import importlib
 import os
-from pathlib import Path
 
 import pytest
-from shape_models import shape_model
-
-SHAPES = Path(__file__).resolve().parents[2].parent / "shared" / "shapes"
+from shape_models import SHAPES, shape_model  # noqa: F401  (SHAPES: for the tests that import it from here)
 
 
 shape = shape_model  # a real shape model: fail under CI, skip elsewhere, when it is missing
