@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from agents.reports.paper import releases
+from reproduction.common import releases
 from tmgym._parallel import default_threads
 from tmgym.bodies import Ellipsoid, fibonacci_sites
 from tmgym.sim import simulate_batch

@@ -7,7 +7,7 @@
 
 import sys
 
-from agents.reports.paper import main
+from reproduction.report import main
 
 if __name__ == "__main__":
     sys.exit(main())
