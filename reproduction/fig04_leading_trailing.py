@@ -27,8 +27,8 @@ LEADING_EDGE = Claim(
 FASTER_SPIN = Claim(
     "With faster rotation the asymmetry becomes more pronounced: the leading distribution spreads out, the "
     "trailing one keeps its close packing", "more pronounced at higher spin",
-    "smallest step of the leading/trailing median-travel ratio from one spin period to the next faster one, "
-    "as a ratio (one case each for e = 0.5 and 0.1)",
+    "smallest factor by which the leading/trailing median-travel ratio changes from one spin period to the next "
+    "faster one (one case each for e = 0.5 and 0.1)",
     Tally(1.0, "", "1 or more: the asymmetry does not fall at any step from 19 h to the fastest spin run",
           above=True, partly="any"))
 
@@ -139,10 +139,11 @@ def fig4(rep: Report) -> None:
                                                       for r in nominal)
               + "; without rotation " + ", ".join(f"{r['travel_ratio'][0]:.2f}" for r in control)
               + "; spread of the displacements lead/trail " + ", ".join(f"{x:.2f}" for x in spread_ratio),
-              "same dispersion draws at mirror-image sites, so the no-rotation control gives 1. The difference is "
-              "in how far the cloud is carried from the first impacts, not in its own size: the scatter of the "
-              "displacements about their mean is " + ("the same" if all(abs(x - 1) < 0.1 for x in spread_ratio)
-                                                      else "not the same") + " at both sites (within 10 %)")
+              "same dispersion draws at mirror-image sites, so the no-rotation control gives 1. "
+              + ("The difference is in how far the cloud is carried from the first impacts, not in its own size: the "
+                 "scatter of the displacements about their mean is the same at both sites (within 10 %)"
+                 if all(abs(x - 1) < 0.1 for x in spread_ratio) else
+                 "The scatter of the displacements about their mean differs between the sites as well"))
     growth = []
     for e in (0.5, 0.1):
         a = [r for r in asym if r["e"] == e and not math.isinf(r["period_h"])]
@@ -156,7 +157,15 @@ def fig4(rep: Report) -> None:
               f"periods {periods}: " + "; ".join(
                   f"e={e}: travel ratio " + " → ".join(f"{x:.2f}" for x in tr) + ", trailing travel "
                   + " → ".join(f"{x:.1f}" for x in tt) + " m" for e, tr, tt in growth),
-              "" if all(grows) else ", ".join(f"e = {g[0]}" for g, ok in zip(growth, grows) if not ok)
-              + ": the hops after the first are short, so the Coriolis turn (∝ ω × flight time) stays small while "
-              "the lower effective gravity lengthens the hops at both sites: both travel further and the ratio "
-              "does not grow")
+              "; ".join(_spin_note(e, tt) for (e, _, tt), ok in zip(growth, grows) if not ok))
+
+
+def _spin_note(e: float, trail_travel: list[float]) -> str:
+    """Why the asymmetry at restitution e does not grow with spin, as far as the trailing travel shows it."""
+    further = trail_travel[-1] > trail_travel[0]
+    text = (f"e = {e}: the trailing cloud travels {'further' if further else 'less far'} at faster spin "
+            f"({trail_travel[0]:.1f} → {trail_travel[-1]:.1f} m)")
+    if further:
+        text += (", as expected when the hops after the first are short: the Coriolis turn (∝ ω × flight time) "
+                 "stays small while the lower effective gravity lengthens the hops at both sites")
+    return text

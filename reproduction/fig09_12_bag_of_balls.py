@@ -24,7 +24,7 @@ FIG11_E_BALL = (0.5, 0.7, 0.9)
 
 SMALL_AT_ELASTIC = Claim(
     "Even with fairly elastic balls the marker's e_T can be small (Fig. 10)", "small e_T at large e_b",
-    "the smallest median e_T of n = 1, 2, 3, 5, 10 balls at e_b = 0.7 (Fig. 9's 'fairly elastic' value)",
+    "the smallest median e_T of n = 1, 2, 3, 5, 10 balls at the e_b nearest 0.7 (Fig. 9's 'fairly elastic' value)",
     Bound(0.1, "", "'small' read as the paper's own target e_T = 0.1", above=False))
 POWER_LAW = Claim(
     "Eq. (18): e_T ~ e_b^n", "e_T ~ e_b^n",

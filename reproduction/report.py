@@ -87,7 +87,7 @@ def _write(rep: Report) -> None:
     if differ:
         head.append("### Where we do not agree, and why\n")
         for f in differ:
-            head.append(f"- **{f.claim}** ({f.verdict}; rule: {f.rule}): {f.note or 'see the section below.'}")
+            head.append(f"- **{f.claim}** ({f.verdict}, by the rule in the table): {f.note or 'see the section below.'}")
         head.append("")
     (rep.out / "report.md").write_text("\n".join(head) + "\n" + "\n".join(sections) + "\n")
     summary = {"quick": rep.quick, "sizes": asdict(rep.sizes), "figures": rep.figures, "timings": rep.timings,

@@ -1,7 +1,7 @@
 """Regression tests of the paper verdicts that the reproduction report states (reports/paper/report.md).
 
-The report (agents/reports/paper.py, full Monte Carlo sizes) judges each of the paper's claims; the quick run of
-tests/test_reproduce_paper.py only checks that it builds. Here the claims that rest on simulation are recomputed
+The report (reproduction/, full Monte Carlo sizes) judges each of the paper's claims by a rule fixed in code; the
+quick run of tests/reproduction/test_paper_report.py only checks that it builds. Here the claims that rest on simulation are recomputed
 with the report's own code at reduced sizes chosen so that every verdict keeps a wide statistical margin (the
 margin of each is in its test's docstring, measured at these sizes and at the report's), and each test asserts
 the verdict's own rule on the numbers, so a change in the simulator, the bodies or the bag-of-balls model that
@@ -13,30 +13,30 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
-from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 
-from agents.reports import paper
-
-REPO = Path(__file__).resolve().parents[2]
+from reproduction import common, eq11_optimum_scan, fig04_leading_trailing, fig05_castalia, fig06_settling
+from reproduction import fig09_12_bag_of_balls
+from reproduction.verdicts import Finding
+from tmgym.paths import REPORTS_DIR
 
 #: Reduced sizes: per site and spin 100 releases for the asymmetry (the report: 300), 2,000 lattice sites for
 #: Fig. 6 (5,000), 21 speeds x 40 releases per optimum scan (29 x 100), 16 random ball arrangements (48), 11
 #: values of e_b (41; 0.7 is one of them), 20 releases per Castalia site (100). Site picks are unchanged.
-HEADLINE = dataclasses.replace(paper.Sizes(), fig4_runs=10, asym_runs=100, bootstrap=200, fig6_runs=2000,
+HEADLINE = dataclasses.replace(common.Sizes(), fig4_runs=10, asym_runs=100, bootstrap=200, fig6_runs=2000,
                                opt_runs=40, opt_speeds=21, opt_boot=1, e_ball_points=11, arrangements=16,
                                castalia_runs=20)
 
 #: The verdicts reports/paper/report.md states, by a phrase of each claim.
 VERDICTS = {"Leading-edge": "agrees", "faster rotation": "partly", "within 1 cm/s": "partly",
-            "10 min or less": "agrees", "fairly elastic balls": "agrees", "Eq. (18)": "partly", "Fig. 5": "agrees"}
+            "10 min or less": "differs", "long end of the ellipsoid": "partly", "fairly elastic balls": "agrees",
+            "Eq. (18)": "partly", "Fig. 5": "agrees"}
 
 
-class _Report(paper.Report):
+class _Report(common.Report):
     """The report's bookkeeping without writing PNGs (the figures are still drawn, then closed)."""
 
     def save(self, fig, name: str) -> str:
@@ -45,26 +45,31 @@ class _Report(paper.Report):
         return name
 
 
-def _claim(rep: paper.Report, phrase: str) -> paper.Claim:
-    found = [c for c in rep.claims if phrase in c.claim]
-    assert len(found) == 1, f"{len(found)} claims mention {phrase!r}: {[c.claim for c in rep.claims]}"
+def _claim(rep: common.Report, phrase: str) -> Finding:
+    found = [c for c in rep.findings if phrase in c.claim]
+    assert len(found) == 1, f"{len(found)} claims mention {phrase!r}: {[c.claim for c in rep.findings]}"
     return found[0]
 
 
 @pytest.fixture(scope="module")
-def headline(tmp_path_factory) -> paper.Report:
+def headline(tmp_path_factory) -> common.Report:
     rep = _Report(out=tmp_path_factory.mktemp("headline"), sizes=HEADLINE, quick=False, castalia_field="direct")
-    for step in (paper.fig4, paper.optimum, paper.fig6, paper.fig10, paper.fig11):
+    for step in (fig04_leading_trailing.fig4, eq11_optimum_scan.optimum, fig06_settling.fig6,
+                 fig09_12_bag_of_balls.fig10, fig09_12_bag_of_balls.fig11):
         step(rep)
     return rep
 
 
-def test_the_report_states_these_verdicts():
-    """The shipped report (full sizes) states the verdicts these tests hold the code to."""
-    claims = json.loads((REPO / "reports" / "paper" / "summary.json").read_text())["claims"]
+def test_the_report_states_these_verdicts(headline):
+    """The shipped report (full sizes) states the verdicts these tests hold the code to, each by the rule the code
+    holds now (a changed rule needs the report regenerated: scripts/reproduce_paper.py)."""
+    claims = json.loads((REPORTS_DIR / "paper" / "summary.json").read_text())["claims"]
+    rules = {phrase: _claim(headline, phrase).rule for phrase in VERDICTS if phrase != "Fig. 5"}
+    rules["Fig. 5"] = fig05_castalia.RIDGE.rule_text
     for phrase, verdict in VERDICTS.items():
         found = [c for c in claims if phrase in c["claim"]]
         assert len(found) == 1 and found[0]["verdict"] == verdict, (phrase, found)
+        assert found[0]["rule"] == rules[phrase], (phrase, found[0].get("rule"), rules[phrase])
 
 
 def test_leading_edge_markers_travel_further_than_trailing_ones(headline):
@@ -107,14 +112,18 @@ def test_eq11_is_the_simulated_optimum_within_1_cm_s_except_at_the_long_end(head
             assert abs(d) <= 0.01, case
 
 
-def test_settling_takes_about_10_minutes_and_the_slowest_sites_are_long_ends(headline):
-    """Fig. 6 over the lattice: 90 % settle within 15 min (12.5 min at both sizes) and the long ends (|x| > 0.75 a,
-    8.4 % of the sites) hold more than twice their share of the slowest 5 % (65 % of 100 sites; the report: 63 %
-    of 250), here asserted at five times."""
+def test_settling_takes_longer_than_10_minutes_and_most_slow_sites_are_long_ends(headline):
+    """Fig. 6 over the lattice: the 90th percentile, 12.5 min at both sizes, is above the 10.5 min of "10 min or
+    less" at the paper's rounding ("differs"), as is eq. (12) at the sites' own gravity; the long ends (|x| >
+    0.75 a, 8.4 % of the sites) hold 65 % of the slowest 5 % (100 runs; the report: 63 % of 250): most, not all
+    ("partly", between the rule's 50 % and 95 %), and more than five times their share of the sites."""
     assert _claim(headline, "10 min or less").verdict == VERDICTS["10 min or less"]
+    assert _claim(headline, "long end of the ellipsoid").verdict == VERDICTS["long end of the ellipsoid"]
     f = headline.numbers["fig6"]
     assert f["settled"] == f["n"] == HEADLINE.fig6_runs
-    assert f["p90_min"] <= 13.5 and 10.0 < f["median_min"] < 13.0
+    assert 11.5 <= f["p90_min"] <= 13.5 and 10.0 < f["median_min"] < 13.0
+    assert 10.5 < f["eq12_median_min"] < f["median_min"]
+    assert 0.55 < f["long_end_share_slowest5"] < 0.85
     assert f["long_end_share_slowest5"] > 5 * f["long_end_share_all"]
 
 
@@ -138,16 +147,13 @@ def test_eq18_holds_for_few_balls_only(headline):
 
 
 @pytest.mark.slow
-def test_a_ridge_disperses_the_markers_more_than_a_smooth_site(tmp_path):
+def test_a_ridge_disperses_the_markers_more_than_a_smooth_site(tmp_path, shape_model):
     """Fig. 5 on Castalia (the report's site picks, 20 releases each, the exact gravity sum): the ridge's median
     travel ~2x the smooth site's and its displacement spread > 10x, against the verdict's 1.2 (drawing 20 of the
     report's 100 releases per site, the travel ratio fell below 1.2 in 0.15 % of 2,000 draws)."""
-    if not paper.CASTALIA.exists():
-        if os.environ.get("CI"):
-            pytest.fail(f"shape model {paper.CASTALIA} is missing (CI is set, so this cannot be skipped)")
-        pytest.skip(f"shape model {paper.CASTALIA} not available")
+    assert common.CASTALIA == shape_model("castalia.obj")  # skips (fails under CI) when the model is missing
     rep = _Report(out=tmp_path, sizes=HEADLINE, quick=False, castalia_field="direct")
-    paper.fig5(rep)
+    fig05_castalia.fig5(rep)
     assert _claim(rep, "Fig. 5").verdict == VERDICTS["Fig. 5"]
     f = rep.numbers["fig5"]
     assert f["settled"] == [HEADLINE.castalia_runs] * 2
