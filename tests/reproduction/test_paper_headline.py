@@ -137,13 +137,16 @@ def test_a_bag_of_fairly_elastic_balls_makes_a_dead_marker(headline):
     assert median[10][i] < 0.02 and 0.08 < median[5][i] < 0.14
 
 
-def test_eq18_holds_for_few_balls_only(headline):
-    """Fig. 11: e_T falls faster than e_b^n (fitted beta ~2 at e_b = 0.5 and 0.7, far from the 1 +- 0.15 of "agrees")
-    but follows e_b^n closely for nearly elastic balls (e_b = 0.9: within 20 % up to n = 14, beta 1.16)."""
+def test_eq18_holds_for_nearly_elastic_balls_only(headline):
+    """Fig. 11: e_T falls faster than e_b^n (fitted beta ~2 at e_b = 0.5 and 0.7) and reaches exactly 0 (from n = 5
+    and 9), an infinite factor against the rule's 2; it follows e_b^n closely for nearly elastic balls (e_b = 0.9:
+    within 20 % up to n = 14, largest factor 1.35 over n <= 15, beta 1.16): "partly"."""
     assert _claim(headline, "Eq. (18)").verdict == VERDICTS["Eq. (18)"]
     fits = {f["e_b"]: f for f in headline.numbers["fig11"]}
     assert fits[0.5]["beta"] > 1.6 and fits[0.7]["beta"] > 1.6
+    assert math.isinf(fits[0.5]["max_factor_from_pure"]) and math.isinf(fits[0.7]["max_factor_from_pure"])
     assert fits[0.9]["n_within_20pct_of_pure"] >= 10 and abs(fits[0.9]["beta"] - 1.0) < 0.3
+    assert fits[0.9]["max_factor_from_pure"] < 1.6
 
 
 @pytest.mark.slow

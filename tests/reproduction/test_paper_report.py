@@ -2,6 +2,7 @@
 verdict with its rule beside it."""
 
 import json
+import math
 from pathlib import Path
 
 import pytest
@@ -65,7 +66,8 @@ def test_each_verdict_is_printed_with_its_rule(quick_report):
     assert len(summary["claims"]) == 13
     # eq. (12) gives 11.1 min at e = 0.1: not "about 10 min" at the paper's rounding to the minute
     ten = _claim(summary["claims"], "theoretical settling time of 10 min")
-    assert summary["numbers"]["fig2"]["settling_e01_min"] == pytest.approx(11.10, abs=0.01)
+    t01, c_t = summary["numbers"]["fig2"]["settling_e01_min"], summary["numbers"]["fig2"]["time_coefficient_min"]
+    assert t01 == pytest.approx(c_t * math.sqrt(0.1) / 0.9, rel=1e-9) and 11.0 < t01 < 11.2
     assert ten["verdict"] == DIFFERS and "9.5-10.5 min" in ten["rule"]
     # the drop-test check is built from the paper's own e: never "agrees"
     drop = _claim(summary["claims"], "Fig. 14")
