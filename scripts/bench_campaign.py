@@ -141,7 +141,7 @@ def bench_body(label: str, body, n_sites: int, releases: int, chunk: int, repeat
 
 
 def oracle_search_cost(body, repeats: int) -> dict:
-    """Cost per simulation (1 thread) of the oracle's CEM search at one site, e = 0.1, measured with a small
+    """Cost per simulation (1 thread) of the oracle's CMA-ES search at one site, e = 0.1, measured with a small
     budget; the default budget's count of simulations per site (an upper bound: no early stop) scales it."""
     from agents.campaign.spec import load_spec
     from agents.campaign.worker import build_body

@@ -90,7 +90,7 @@ class OracleSolution:
 class _Replay:
     """Stands in for ``gymnasium.utils.seeding.np_random(seed)[0]`` by replaying draws recorded from it.
 
-    Creating thousands of generators per CEM generation costs as much as a third of the search;
+    Creating thousands of generators per CMA-ES generation costs as much as a third of the search;
     the draws the environment's core makes per episode (two uniforms for the episode, then the
     noise) are recorded once per seed and handed out again. Should a call differ from the
     record, the generator is rebuilt from the seed and fast-forwarded, so the stream is always

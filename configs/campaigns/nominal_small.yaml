@@ -5,7 +5,7 @@
 name: nominal_small
 description: >
   The nominal ellipsoid surveyed on a 150-site Fibonacci lattice: the analytic optimum (eq. 11), the
-  mission's nominal release (20 cm/s from 100 m) and a per-site numerical optimum (CEM, small budget),
+  mission's nominal release (20 cm/s from 100 m) and a per-site numerical optimum (CMA-ES, small budget),
   at e = 0.1 and 0.3, 100 releases per site, policy and e.
 body: nominal
 env_config: nominal          # configs/envs/nominal.yaml: 100 m release, 10 m / 1 cm/s Gaussian dispersion
