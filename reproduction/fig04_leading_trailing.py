@@ -34,6 +34,7 @@ FASTER_SPIN = Claim(
 
 
 def _plot_site_runs(ax, runs: dict[str, SiteRun], title: str) -> None:
+    """Rest points and first impacts of the runs at one or two sites, in latitude and longitude."""
     style = {"leading": ("s", "+", "tab:red"), "trailing": ("x", "*", "tab:blue")}
     for label, r in runs.items():
         m_first, m_rest, col = style[label]
