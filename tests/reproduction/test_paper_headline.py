@@ -69,7 +69,9 @@ def test_the_report_states_these_verdicts(headline):
     for phrase, verdict in VERDICTS.items():
         found = [c for c in claims if phrase in c["claim"]]
         assert len(found) == 1 and found[0]["verdict"] == verdict, (phrase, found)
-        assert found[0]["rule"] == rules[phrase], (phrase, found[0].get("rule"), rules[phrase])
+        assert found[0].get("rule") == rules[phrase], (
+            f"reports/paper/summary.json states another rule for {phrase!r} ({found[0].get('rule')!r}) than the code "
+            f"({rules[phrase]!r}): regenerate it with scripts/reproduce_paper.py")
 
 
 def test_leading_edge_markers_travel_further_than_trailing_ones(headline):
