@@ -17,7 +17,7 @@ import time
 
 import numpy as np
 
-from agents.reports.paper import releases
+from reproduction.common import releases
 from tmgym.bodies import Ellipsoid, fibonacci_sites
 from tmgym.sim import default_threads, simulate_batch
 from tmgym.sim.reference import simulate_reference
