@@ -1,0 +1,74 @@
+"""Which code a report was made from, and on what machine: written into every generated report.
+
+A report states the tmgym version and, in a git checkout, the commit, ``git describe`` and whether the
+tracked code differed from that commit. Changes under ``reports/`` (the reports themselves, rewritten one
+after another by ``make reports``) do not count as local changes: a report would otherwise call its own
+regeneration dirty. Outside a git checkout (an installed wheel) only the package version is known.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import subprocess
+from pathlib import Path
+from typing import Any
+
+from . import __version__
+from .paths import PROJECT_ROOT, REPORTS_DIR
+
+_GIT_TIMEOUT_S = 10.0
+
+
+def _git(args: list[str], root: Path) -> str:
+    """stdout of ``git <args>`` in ``root`` (raises OSError / SubprocessError when git or the checkout is missing)."""
+    return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=_GIT_TIMEOUT_S,
+                          check=True).stdout.strip()
+
+
+def code_version(root: Path = PROJECT_ROOT) -> dict[str, Any]:
+    """``{"tmgym", "git_commit", "git_describe", "git_dirty", "dirty_files"}`` of the checkout at ``root``.
+
+    ``git_dirty`` is True when a file outside ``reports/`` differs from the commit or is new and not ignored (``dirty_files``
+    lists up to ten of them); every git field is None when ``root`` is not a git checkout.
+    """
+    out: dict[str, Any] = {"tmgym": __version__, "git_commit": None, "git_describe": None, "git_dirty": None,
+                           "dirty_files": []}
+    try:
+        out["git_commit"] = _git(["rev-parse", "HEAD"], root)
+        describe = _git(["describe", "--always"], root)
+        reports = os.path.relpath(REPORTS_DIR, root)
+        changed = _git(["status", "--porcelain", "--untracked-files=normal", "--", ".", f":(exclude){reports}"], root)
+    except (OSError, subprocess.SubprocessError):
+        return out
+    files = [line[3:] for line in changed.splitlines() if line.strip()]
+    out["git_dirty"] = bool(files)
+    out["git_describe"] = describe + ("-dirty" if files else "")  # git's own --dirty would count reports/ too
+    out["dirty_files"] = files[:10]
+    return out
+
+
+def version_line(version: dict[str, Any] | None = None) -> str:
+    """One Markdown line for a report's header, e.g. ``Code: tmgym 0.1.0, commit 24e8ce7 (clean).``"""
+    v = code_version() if version is None else version
+    if v.get("git_commit") is None:
+        return f"Code: tmgym {v['tmgym']} (not a git checkout: the commit is not known)."
+    state = "clean" if not v["git_dirty"] else f"with local changes to {', '.join(v['dirty_files'])}"
+    return f"Code: tmgym {v['tmgym']}, commit {v['git_commit'][:12]} (`git describe`: {v['git_describe']}; {state})."
+
+
+def machine_description() -> str:
+    """The machine a timing was measured on: CPU count, memory and whether a CUDA GPU was visible."""
+    cores = os.cpu_count() or 0
+    try:
+        memory_gib = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") / 2**30
+        memory = f"{memory_gib:.0f} GiB"
+    except (ValueError, OSError, AttributeError):
+        memory = "memory unknown"
+    try:
+        import torch
+
+        gpu = f"GPU {torch.cuda.get_device_name(0)}" if torch.cuda.is_available() else "no GPU"
+    except ImportError:
+        gpu = "GPU unknown"
+    return f"{platform.machine()}, {cores} CPU cores, {memory}, {gpu}, Python {platform.python_version()}"
