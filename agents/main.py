@@ -1,27 +1,31 @@
 """The main job (``make demo``): train PPO on the nominal ellipsoid, then write the benchmark report.
 
     python scripts/main.py [--train-config ppo_short] [--benchmark-config nominal]
-                           [--run-dir runs/ppo_short] [--out reports/benchmark.md] [--retrain]
+                           [--run-dir runs/ppo_short] [--out reports/demo/benchmark.md] [--retrain]
 
 Trains with ``configs/train/<train-config>.yaml`` into ``--run-dir`` — reusing a finished run of the
 same config in the same environment (``env.yaml`` in the run holds its resolved config), resuming an
 interrupted one from its newest checkpoint — and then evaluates PPO, eq.
 (11), the nominal release and the oracle on held-out sites (``configs/benchmark/<name>.yaml``)
-and writes ``reports/benchmark.md`` with its PNGs in ``reports/benchmark/``.
+and writes ``--out`` (default ``reports/demo/benchmark.md``, ignored by git) with its PNGs in the folder
+beside it named after its stem; ``make reports`` passes ``--out reports/benchmark.md``, the committed report.
 """
 
 from __future__ import annotations
 
 import argparse
+import shlex
 import shutil
 import sys
 import time
 from pathlib import Path
 
+from tmgym.paths import REPORTS_DIR
 from tmgym.yaml_io import read_yaml
 
 from .policies.ppo import MODEL_FILE, RUN_CONFIG_FILE
-from .reports.benchmark import load_benchmark_config, run_benchmark
+from .benchmark import load_benchmark_config, run_benchmark
+from .benchmark.config import config_source
 from .train import ENV_CONFIG_FILE, SUMMARY_FILE, latest_checkpoint, resolved_env_config, train
 from .train_config import load_train_config
 
@@ -51,9 +55,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--benchmark-config", default="nominal", help="configs/benchmark name or YAML")
     ap.add_argument("--train-config", default=None, help="configs/train name or YAML (default: the benchmark's)")
     ap.add_argument("--run-dir", type=Path, default=None, help="training run folder (default runs/<train config>)")
-    ap.add_argument("--out", type=Path, default=Path("reports/benchmark.md"))
+    ap.add_argument("--out", type=Path, default=REPORTS_DIR / "demo" / "benchmark.md",
+                    help="the report; its PNGs go beside it (default: reports/demo/, ignored by git)")
     ap.add_argument("--retrain", action="store_true", help="move an existing run aside and train afresh")
     ap.add_argument("--no-progress", action="store_true")
+    argv = sys.argv[1:] if argv is None else list(argv)
     args = ap.parse_args(argv)
     started = time.perf_counter()
     try:
@@ -80,8 +86,9 @@ def main(argv: list[str] | None = None) -> int:
             timings["training"] = result.wall_time_s
         print("benchmark: evaluating on the held-out sites")
         out = run_benchmark(run_dir / MODEL_FILE, args.out, bcfg, work_dir=run_dir / "benchmark",
-                            progress=not args.no_progress, timings=timings, command="make demo",
-                            started_at=started)
+                            progress=not args.no_progress, timings=timings,
+                            command=shlex.join(["python", "scripts/main.py", *argv]), started_at=started,
+                            config_name=config_source(args.benchmark_config))
     except (ValueError, FileNotFoundError) as exc:
         print(f"main: error: {exc}", file=sys.stderr)
         return 2

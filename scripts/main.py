@@ -1,4 +1,4 @@
-"""The main job (`make demo`): train PPO and write reports/benchmark.md (see agents/main.py)."""
+"""The main job (`make demo`, `make reports`): train PPO and write the benchmark report (see agents/main.py)."""
 
 import sys
 

@@ -1,4 +1,4 @@
-# The benchmark against the analytic optimum (agents/reports/benchmark.py, run by scripts/main.py).
+# The benchmark against the analytic optimum (agents/benchmark/, run by scripts/main.py).
 train_config: ppo_short        # configs/train/ppo_short.yaml: the PPO run the main job trains
 env_config: nominal            # evaluation environment (configs/envs/nominal.yaml)
 n_sites: 12                    # well-spread sites of the held-out split (never trained on)

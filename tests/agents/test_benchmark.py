@@ -8,7 +8,7 @@ import pandas as pd
 import pytest
 
 from agents.evaluation import summarise_all
-from agents.reports.benchmark import BenchmarkConfig, goals, paired_differences, run_benchmark
+from agents.benchmark import BenchmarkConfig, goals, paired_differences, run_benchmark
 
 
 def _episodes():

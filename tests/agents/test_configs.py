@@ -4,7 +4,7 @@ from pathlib import Path
 
 import pytest
 
-from agents.reports.benchmark import load_benchmark_config
+from agents.benchmark import load_benchmark_config
 from agents.train_config import TRAIN_CONFIG_DIR, load_train_config
 
 REPO = Path(__file__).resolve().parents[2]
