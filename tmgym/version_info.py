@@ -1,9 +1,10 @@
 """Which code a report was made from, and on what machine: written into every generated report.
 
 A report states the tmgym version and, in a git checkout, the commit, ``git describe`` and whether the
-tracked code differed from that commit. Changes under ``reports/`` (the reports themselves, rewritten one
-after another by ``make reports``) do not count as local changes: a report would otherwise call its own
-regeneration dirty. Outside a git checkout (an installed wheel) only the package version is known.
+code differed from that commit (a changed or a new, not ignored, file). Changes under ``reports/`` (the
+reports themselves, rewritten one after another by ``make reports``) do not count: a report would
+otherwise call its own regeneration dirty. Outside a git checkout (an installed wheel) only the package
+version is known.
 """
 
 from __future__ import annotations
@@ -29,15 +30,15 @@ def _git(args: list[str], root: Path) -> str:
 def code_version(root: Path = PROJECT_ROOT) -> dict[str, Any]:
     """``{"tmgym", "git_commit", "git_describe", "git_dirty", "dirty_files"}`` of the checkout at ``root``.
 
-    ``git_dirty`` is True when a file outside ``reports/`` differs from the commit or is new and not ignored (``dirty_files``
-    lists up to ten of them); every git field is None when ``root`` is not a git checkout.
+    ``git_dirty`` is True when a file outside ``reports/`` differs from the commit or is new and not ignored
+    (``dirty_files`` lists up to ten of them); every git field is None when ``root`` is not a git checkout.
     """
     out: dict[str, Any] = {"tmgym": __version__, "git_commit": None, "git_describe": None, "git_dirty": None,
                            "dirty_files": []}
     try:
         out["git_commit"] = _git(["rev-parse", "HEAD"], root)
         describe = _git(["describe", "--always"], root)
-        reports = os.path.relpath(REPORTS_DIR, root)
+        reports = REPORTS_DIR.relative_to(PROJECT_ROOT).as_posix()  # the same folder of any checkout
         changed = _git(["status", "--porcelain", "--untracked-files=normal", "--", ".", f":(exclude){reports}"], root)
     except (OSError, subprocess.SubprocessError):
         return out
@@ -51,10 +52,14 @@ def code_version(root: Path = PROJECT_ROOT) -> dict[str, Any]:
 def version_line(version: dict[str, Any] | None = None) -> str:
     """One Markdown line for a report's header, e.g. ``Code: tmgym 0.1.0, commit 24e8ce7 (clean).``"""
     v = code_version() if version is None else version
+    package = f"tmgym {v.get('tmgym', '(version unknown)')}"
     if v.get("git_commit") is None:
-        return f"Code: tmgym {v['tmgym']} (not a git checkout: the commit is not known)."
-    state = "clean" if not v["git_dirty"] else f"with local changes to {', '.join(v['dirty_files'])}"
-    return f"Code: tmgym {v['tmgym']}, commit {v['git_commit'][:12]} (`git describe`: {v['git_describe']}; {state})."
+        return f"Code: {package} (not a git checkout: the commit is not known)."
+    describe = f"`git describe`: {v['git_describe']}; " if v.get("git_describe") else ""
+    files = v.get("dirty_files") or []
+    state = ("clean" if v.get("git_dirty") is False else "dirty state not recorded" if v.get("git_dirty") is None
+             else f"with local changes to {', '.join(files)}" if files else "with local changes")
+    return f"Code: {package}, commit {v['git_commit'][:12]} ({describe}{state})."
 
 
 def machine_description() -> str:

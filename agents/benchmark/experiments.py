@@ -292,10 +292,15 @@ class Measurements:
     convergence: pd.DataFrame
     training: TrainingRecord
     provenance: TrainingProvenance
-    nominal: NominalPolicy
+    nominal_speed_mps: float  # the mission's nominal release, straight down ...
+    nominal_altitude_m: float  # ... from this altitude
     altitude_m: float  # the release altitude eq. (11) is evaluated for
     n_free_parameters: int  # release parameters the environment leaves free (what the oracle searches)
     evaluation_wall_s: float
+
+
+def _sites(n: int) -> str:
+    return f"{n} site{'s' if n != 1 else ''}"
 
 
 def _focus_site(cfg: BenchmarkConfig, summary: pd.DataFrame, sites: list[tuple[float, float]]) -> int:
@@ -354,10 +359,10 @@ def measure(model_path: str | Path, cfg: BenchmarkConfig, work_dir: Path, progre
     main = pairs_df[np.isclose(pairs_df["restitution"], cfg.restitution)]
     spread = pairs_df[~np.isclose(pairs_df["restitution"], cfg.restitution)]
     n_spread_sites = len(spread[["lat", "lon"]].drop_duplicates())
-    g = {"main": {**goals(episodes, summary, main), "label": f"e = {cfg.restitution:g}, {len(main)} sites"},
-         "spread": ({**goals(episodes, summary, spread),
-                     "label": f"e in {{{', '.join(f'{e:g}' for e in cfg.spread_restitutions)}}}, "
-                              f"{n_spread_sites} sites"} if len(spread) else None),
+    spread_es = ", ".join(f"{e:g}" for e in cfg.spread_restitutions)
+    g = {"main": {**goals(episodes, summary, main), "label": f"e = {cfg.restitution:g}, {_sites(len(main))}"},
+         "spread": ({**goals(episodes, summary, spread), "label": f"e in {{{spread_es}}}, {_sites(n_spread_sites)}"}
+                    if len(spread) else None),
          "all": {**goals(episodes, summary, pairs_df), "label": "all held-out (site, e)"}}
     focus = _focus_site(cfg, summary, sites)
     return Measurements(
@@ -368,6 +373,7 @@ def measure(model_path: str | Path, cfg: BenchmarkConfig, work_dir: Path, progre
         convergence=oracle_convergence(env_config, sites[focus], cfg.restitution, cfg.convergence_budgets,
                                        cfg.episodes, cfg.seed, cfg.oracle_settings()),
         training=_training_record(model_path.parent, ppo.train_env_config),
-        provenance=training_provenance(model_path, env_config, sites), nominal=nominal,
+        provenance=training_provenance(model_path, env_config, sites),
+        nominal_speed_mps=float(nominal.speed_mps), nominal_altitude_m=float(nominal.altitude_m),
         altitude_m=float(analytic_policy.altitude_m), n_free_parameters=analytic_policy.action_dim,
         evaluation_wall_s=wall)

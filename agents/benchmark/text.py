@@ -112,7 +112,8 @@ def trend_phrase(restitutions: list[float], ppo_ratio: list[float], oracle_ratio
 def lateral_phrase(share_upstream: float, upstream: str) -> str:
     """The heading of the lateral-velocity finding (rule: most grid sites release against the drift)."""
     if share_upstream > 0.5:
-        return f"**An {upstream} (upstream) velocity against the rotation's drift.**"
+        article = "An" if upstream[0] in "aeiou" else "A"
+        return f"**{article} {upstream} (upstream) velocity against the rotation's drift.**"
     return "**Lateral velocity.**"
 
 
@@ -192,10 +193,12 @@ def _rel(path: Path, base: Path) -> str:
 
 def _fmt_goal(g: dict[str, Any]) -> str:
     mc = g["mean_cost"]
+    closed = (f"{100 * g['gap_closure']:.0f}% (median site {100 * g['median_site_closure']:.0f}%)"
+              if math.isfinite(g["gap_closure"]) else "none to close: the oracle is no better than eq. (11) here")
     return (f"| {g['label']} | {g['pairs']} | {mc.get('nominal', math.nan):.3f} | {mc['analytic']:.3f} | "
-            f"{mc['ppo']:.3f} | {mc['oracle']:.3f} | {g['ppo_minus_analytic']:+.3f} ± {g['ppo_minus_analytic_sem']:.3f} | "
-            f"{'yes' if g['beats_analytic'] else 'NO'} | {g['sites_worse_than_analytic_by_2se']} | "
-            f"{100 * g['gap_closure']:.0f}% (median site {100 * g['median_site_closure']:.0f}%) |")
+            f"{mc['ppo']:.3f} | {mc['oracle']:.3f} | "
+            f"{g['ppo_minus_analytic']:+.3f} ± {g['ppo_minus_analytic_sem']:.3f} | "
+            f"{'yes' if g['beats_analytic'] else 'NO'} | {g['sites_worse_than_analytic_by_2se']} | {closed} |")
 
 
 def _policy_rows(m: Measurements, policy: str) -> pd.DataFrame:
@@ -218,9 +221,10 @@ def setup_section(m: Measurements, body: Body, command: str, config_name: str) -
              + (f"; the first {cfg.n_spread_sites} also at e = {', '.join(f'{e:g}' for e in cfg.spread_restitutions)}."
                 if cfg.spread_restitutions and cfg.n_spread_sites else "."),
              f"* {cfg.episodes} releases per (policy, site, e), seeds {cfg.seed}..{cfg.seed + cfg.episodes - 1}: every "
-             "policy gets the same release errors, so differences are paired (their standard errors are the paired ones).",
-             f"* Policies: **nominal** ({100 * m.nominal.speed_mps:g} cm/s straight down from "
-             f"{m.nominal.altitude_m:g} m), **analytic** (eq. (11) with the site's local effective normal gravity, "
+             "policy gets the same release errors, so differences are paired (their standard errors are the paired "
+             "ones).",
+             f"* Policies: **nominal** ({100 * m.nominal_speed_mps:g} cm/s straight down from "
+             f"{m.nominal_altitude_m:g} m), **analytic** (eq. (11) with the site's local effective normal gravity, "
              f"straight down, no offset), **ppo** (the model evaluated), **oracle** (per (site, e): CMA-ES over the "
              f"{m.n_free_parameters} free release parameters on {o.samples} common-random-number releases, population "
              f"{o.population}, {o.iterations} generations, started at eq. (11); then evaluated on the same fresh "
@@ -264,7 +268,8 @@ def goals_section(m: Measurements, figs: dict[str, Path], base: Path, timings: d
     timing.append(f"whole report {timings['benchmark_total'] / 60:.1f} min")
     if "main_total" in timings:
         timing.append(f"**main job end to end {timings['main_total'] / 60:.1f} min**")
-    lines += ["Time on this machine: " + ", ".join(timing) + ".\n", f"![mean cost per site]({_rel(figs['cost'], base)})\n"]
+    lines += ["Time on this machine: " + ", ".join(timing) + ".\n",
+              f"![mean cost per site]({_rel(figs['cost'], base)})\n"]
     if "training" in figs and m.training.config is not None:
         ev = m.training.config.eval
         lines += [f"Training curve: the deterministic policy on the {ev.split!r} split every evaluation "
@@ -275,7 +280,6 @@ def goals_section(m: Measurements, figs: dict[str, Path], base: Path, timings: d
 
 def anatomy_section(m: Measurements, body: Body, figs: dict[str, Path], base: Path) -> list[str]:
     """Where eq. (11) goes wrong: its objective, the falling-off gravity, the rotation, the slope."""
-    cfg, env = m.config, m.env_config
     rot = m.anatomy[m.anatomy["body"] == "rotating"]
     rest = m.anatomy[m.anatomy["body"] == "at rest"]
     an, ppo, orc = (_policy_rows(m, p) for p in ("analytic", "ppo", "oracle"))
@@ -286,35 +290,44 @@ def anatomy_section(m: Measurements, body: Body, figs: dict[str, Path], base: Pa
     lines = ["## Where eq. (11) goes wrong\n",
              "Eq. (11) is the speed that minimises the settling time of a marker dropped straight down in constant "
              "gravity normal to a flat, non-rotating surface. Four things separate it from the best release here:\n"]
-    r = env.reward
-    lines.append(
-        f"1. **The objective.** The formula minimises the settling time alone; the environment charges the miss too "
-        f"({r.miss_scale_m / r.miss_weight:g} m cost as much as {r.time_scale_s / r.time_weight / 60:g} min). At the "
-        f"held-out sites (e = {cfg.restitution:g}) the analytic releases settle in "
-        f"{an['mean_settling_time'].mean() / 60:.1f} min and rest {an['mean_miss'].mean():.1f} m from the target on "
-        f"average, {an['mean_travel_from_first_impact'].mean():.1f} m of it travelled after the first impact. The agent "
-        f"drops {speed_phrase(ratio_ppo)} ({ratio_ppo:.2f} times its speed, mean over these sites) and the oracle "
-        f"{speed_phrase(ratio_orc)} ({ratio_orc:.2f} times); PPO's markers take "
-        + tradeoff_phrase(ppo["mean_settling_time"].mean(), an["mean_settling_time"].mean(),
-                          ppo["mean_travel_from_first_impact"].mean(), an["mean_travel_from_first_impact"].mean())
-        + ".")
-    ratios = [rot["v_time_optimal"] / rot["v_eq11"]] + ([rest["v_time_optimal"] / rest["v_eq11"]] if len(rest) else [])
-    dev = float(max(np.abs(x - 1.0).max() for x in ratios))
-    t_gain = float((rot["t_sim_eq11"] - rot["t_sim_optimal"]).max())
-    at_rest = f"mean ratio {ratios[1].mean():.3f} on the body at rest, " if len(rest) else ""
-    lines.append(
-        f"2. **Gravity falls off over the drop.** The release point is {h:g} m above a body of mean radius "
-        f"{radius:.0f} m, where gravity is roughly ({radius:.0f}/{radius + h:.0f})^2 = {(radius / (radius + h)) ** 2:.2f} "
-        "of its surface value. For the settling time alone (noise-free, the formula's own objective) the simulated "
-        f"optimum speed is within {100 * dev:.1f}% of eq. (11) at every held-out site ({at_rest}mean ratio "
-        f"{ratios[0].mean():.3f} on the body as it is), and using it instead of eq. (11) saves at most {t_gain:.2g} s of "
-        f"the {rot['t_sim_eq11'].mean():.0f} s settling time; eq. (12) predicts {rot['t_eq12'].mean() / 60:.2f} min "
-        f"where the simulation gives {rot['t_sim_eq11'].mean() / 60:.2f} min — {formula_verdict(dev)} (rule: within "
-        f"{100 * SPEED_TOLERANCE:g}%); {optimum_mover_phrase(dev, ratio_orc)}.")
+    lines.append(_objective_item(m, an, ratio_ppo, ratio_orc))
+    lines.append(_gravity_item(rot, rest, h, radius, ratio_orc))
     lines.append(_rotation_item(m, rot, rest, an, h, omega, body.retrograde))
     lines.append(_slope_item(rot, rest) + "\n")
     lines.append(f"![anatomy of the analytic release]({_rel(figs['anatomy'], base)})\n")
     return lines
+
+
+def _objective_item(m: Measurements, an: pd.DataFrame, ratio_ppo: float, ratio_orc: float) -> str:
+    r, ppo = m.env_config.reward, _policy_rows(m, "ppo")
+    travel = "mean_travel_from_first_impact"
+    return (
+        f"1. **The objective.** The formula minimises the settling time alone; the environment charges the miss too "
+        f"({r.miss_scale_m / r.miss_weight:g} m cost as much as {r.time_scale_s / r.time_weight / 60:g} min). At the "
+        f"held-out sites (e = {m.config.restitution:g}) the analytic releases settle in "
+        f"{an['mean_settling_time'].mean() / 60:.1f} min and rest {an['mean_miss'].mean():.1f} m from the target on "
+        f"average, {an[travel].mean():.1f} m of it travelled after the first impact. The agent drops "
+        f"{speed_phrase(ratio_ppo)} ({ratio_ppo:.2f} times its speed, mean over these sites) and the oracle "
+        f"{speed_phrase(ratio_orc)} ({ratio_orc:.2f} times); PPO's markers take "
+        + tradeoff_phrase(ppo["mean_settling_time"].mean(), an["mean_settling_time"].mean(), ppo[travel].mean(),
+                          an[travel].mean()) + ".")
+
+
+def _gravity_item(rot: pd.DataFrame, rest: pd.DataFrame, h: float, radius: float, ratio_orc: float) -> str:
+    ratios = [rot["v_time_optimal"] / rot["v_eq11"]] + ([rest["v_time_optimal"] / rest["v_eq11"]] if len(rest) else [])
+    dev = float(max(np.abs(x - 1.0).max() for x in ratios))
+    t_gain = float((rot["t_sim_eq11"] - rot["t_sim_optimal"]).max())
+    at_rest = f"mean ratio {ratios[1].mean():.3f} on the body at rest, " if len(rest) else ""
+    t_sim = rot["t_sim_eq11"].mean()
+    return (
+        f"2. **Gravity falls off over the drop.** The release point is {h:g} m above a body of mean radius "
+        f"{radius:.0f} m, where gravity is roughly ({radius:.0f}/{radius + h:.0f})^2 = "
+        f"{(radius / (radius + h)) ** 2:.2f} of its surface value. For the settling time alone (noise-free, the "
+        f"formula's own objective) the simulated optimum speed is within {100 * dev:.1f}% of eq. (11) at every "
+        f"held-out site ({at_rest}mean ratio {ratios[0].mean():.3f} on the body as it is), and using it instead of "
+        f"eq. (11) saves at most {t_gain:.2g} s of the {t_sim:.0f} s settling time; eq. (12) predicts "
+        f"{rot['t_eq12'].mean() / 60:.2f} min where the simulation gives {t_sim / 60:.2f} min — "
+        f"{formula_verdict(dev)} (rule: within {100 * SPEED_TOLERANCE:g}%); {optimum_mover_phrase(dev, ratio_orc)}.")
 
 
 def _rotation_item(m: Measurements, rot: pd.DataFrame, rest: pd.DataFrame, an: pd.DataFrame, h: float,
@@ -342,7 +355,8 @@ def _rotation_item(m: Measurements, rot: pd.DataFrame, rest: pd.DataFrame, an: p
     return (f"3. **Rotation.** In the body frame the falling marker feels the Coriolis acceleration -2 omega x v "
             f"(omega = 2 pi / {2 * math.pi / omega / 3600:.3g} h = {omega:.2e} rad/s) besides the centrifugal one. "
             f"Falling for ~{t_fall:.0f} s it gains a velocity across the fall of about 2 omega h = "
-            f"{200 * omega * h:.1f} cm/s at the equator, {'westward' if retrograde else 'eastward'} (with the spin), and drifts about omega h T = "
+            f"{200 * omega * h:.1f} cm/s at the equator, {'westward' if retrograde else 'eastward'} (with the spin), "
+            "and drifts about omega h T = "
             f"{omega * h * t_fall:.1f} m before the first impact (less at high latitudes). {bounce}: {here}{compare}."
             + noise)
 
@@ -396,8 +410,8 @@ def learnt_section(m: Measurements, figs: dict[str, Path], base: Path) -> list[s
         f"point {drift_east:+.1f} m); {100 * upstream_sign * grid.loc[equator, 'velocity_east_mps'].mean():+.1f} cm/s "
         f"{upstream} on average within 20 deg of the equator. Its release point is offset by a median "
         f"{np.hypot(grid['offset_east_m'], grid['offset_north_m']).median():.1f} m, its first impact falls a median "
-        f"{aim.median():.1f} m from the target. Without noise its markers come to rest a median {ppo_rest.median():.1f} m "
-        f"from the target, the eq. (11) markers {an_rest.median():.1f} m.",
+        f"{aim.median():.1f} m from the target. Without noise its markers come to rest a median "
+        f"{ppo_rest.median():.1f} m from the target, the eq. (11) markers {an_rest.median():.1f} m.",
         f"* **With noise, per held-out site** (bottom panels; means of {cfg.episodes} releases): eq. (11)'s markers "
         f"first land {first['analytic']:+.1f} m east of the target on average and come to rest "
         f"{rest_m['analytic']:.1f} m from it; PPO's rest {rest_m['ppo']:.1f} m away, "

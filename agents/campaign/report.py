@@ -10,7 +10,8 @@ Writes into the spec's ``report_dir``:
   (the shape model's own facets for a polyhedron), seen from +x and from -x.
 * ``sites.md`` / ``site_stats.csv`` — the best and worst sites with their features and reasons,
   the rank correlation of each feature with the cost, and every site's statistics.
-* ``README.md`` — what the campaign was, how much of it ran, and the figures.
+* ``README.md`` — what the campaign was, how much of it ran, the code versions of the report and of
+  its dataset, and the figures.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
 from tmgym.bodies.base import Body, direction_of  # noqa: E402
+from tmgym.version_info import code_version, version_line  # noqa: E402
 
 from . import storage  # noqa: E402
 from .spec import CampaignSpec, load_spec  # noqa: E402
@@ -324,6 +326,7 @@ def write_report(spec: "CampaignSpec | str | Path", n_table: int = 10) -> Path:
         figures.append(body_map(t, sites, spec, body, q, e_ref, out / f"body_{q}.png"))
     (out / "sites.md").write_text(sites_markdown(stats, sites, spec, e_ref, n=n_table))
     manifest = storage.read_manifest(root) or {}
+    now, made = code_version(), manifest.get("code_version", {})
     n_files = len(storage.chunk_files(root))
     failures = storage.read_failures(root)
     lines = [f"# Campaign {spec.name}", "", spec.description.strip(), "",
@@ -333,7 +336,10 @@ def write_report(spec: "CampaignSpec | str | Path", n_table: int = 10) -> Path:
              f"site, policy and e (seed {spec.seed})",
              f"- dataset: `{_shown(root)}` — {n_files} of {spec.n_chunks} chunks, {len(df):,} of {spec.n_trajectories:,} "
              f"trajectories" + (f"; {len(failures)} chunks failed in the last run" if failures else ""),
-             f"- code: {json.dumps(manifest.get('code_version', {}))}; spec hash {spec.result_hash[:12]}",
+             f"- report made from: {version_line(now)}",
+             f"- dataset computed by: {version_line(made)} Spec hash {spec.result_hash[:12]}."
+             + (" **The dataset was computed from another commit**: rerun with a fresh output_dir to recompute it "
+                "with this code." if made.get("git_commit") != now["git_commit"] else ""),
              "", "## Per policy (means over sites)", "", *_summary_table(stats, gains), "",
              "Gain: the analytic optimum's mean cost minus the policy's, paired release by release (common random "
              "numbers); positive is better than analytic.", "",

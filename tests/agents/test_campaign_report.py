@@ -9,6 +9,8 @@ import pandas as pd
 import pytest
 import yaml
 
+from tmgym.version_info import code_version
+
 from agents.campaign import read_dataset
 from agents.campaign.cli import main as cli_main
 from agents.campaign.stats import feature_correlations, policy_gain, rank_sites, site_statistics
@@ -119,3 +121,6 @@ def test_report_files(tmp_path, monkeypatch):
     assert "120 of 120 chunks, 480 of 480 trajectories" in readme
     assert "60 (lattice)" in readme and "map_gain_over_analytic.png" in readme
     assert "- dataset: `data` —" in readme  # shown as given, relative to the working directory
+    commit = code_version()["git_commit"]  # made and reported by this checkout: both lines name its commit
+    assert "- report made from: Code: tmgym" in readme and "another commit" not in readme
+    assert readme.count(f"commit {commit[:12]}" if commit else "not a git checkout") == 2
