@@ -24,7 +24,7 @@ _GIT_TIMEOUT_S = 10.0
 def _git(args: list[str], root: Path) -> str:
     """stdout of ``git <args>`` in ``root`` (raises OSError / SubprocessError when git or the checkout is missing)."""
     return subprocess.run(["git", *args], cwd=root, capture_output=True, text=True, timeout=_GIT_TIMEOUT_S,
-                          check=True).stdout.strip()
+                          check=True).stdout.rstrip("\n")  # status lines start with a meaningful space
 
 
 def code_version(root: Path = PROJECT_ROOT) -> dict[str, Any]:

@@ -7,6 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from tmgym.version_info import code_version, version_line
+
 from agents.evaluation import summarise_all
 from agents.benchmark import BenchmarkConfig, goals, paired_differences, run_benchmark
 
@@ -62,5 +64,11 @@ def test_tiny_benchmark_report(tiny_run, tmp_path):
     saved = json.loads((tmp_path / "benchmark" / "summary.json").read_text())
     assert saved["goals"]["main"]["pairs"] == 2 and saved["goals"]["spread"]["pairs"] == 1
     assert set(result["goals"]["all"]["mean_cost"]) == {"nominal", "analytic", "ppo", "oracle"}
+    # the tiny run trained on the 'train' split of the same body: the held-out sites are checked to be none of its
+    prov = saved["training_provenance"]
+    assert prov["known"] and prov["same_body"] and prov["split"] == "train" and prov["eval_sites_in_training"] == 0
+    assert prov["n_training_sites"] == 800 and prov["nearest_training_site_deg"] > 1.0  # 1000-site lattice, 20% out
+    assert "none of them among the 800 sites of the model's recorded training split" in text
+    assert saved["code_version"] == code_version() and version_line(saved["code_version"]) in text
     per_site = pd.read_csv(tmp_path / "benchmark" / "per_site.csv")
     assert len(per_site) == 3 * 4 and (per_site["episodes"] == 20).all()
