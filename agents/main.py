@@ -14,6 +14,7 @@ beside it named after its stem; ``make reports`` passes ``--out reports/benchmar
 from __future__ import annotations
 
 import argparse
+import math
 import shlex
 import shutil
 import sys
@@ -97,8 +98,9 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     g = out["goals"]["main"]
     print(f"held-out sites at e = {bcfg.restitution:g}: analytic {g['mean_cost']['analytic']:.3f}, "
-          f"PPO {g['mean_cost']['ppo']:.3f}, oracle {g['mean_cost']['oracle']:.3f}; gap closed "
-          f"{100 * g['gap_closure']:.0f}%")
+          f"PPO {g['mean_cost']['ppo']:.3f}, oracle {g['mean_cost']['oracle']:.3f}; "
+          + (f"gap closed {100 * g['gap_closure']:.0f}%" if math.isfinite(g["gap_closure"])
+             else "no gap to close (the oracle is no better than eq. (11))"))
     print(f"wrote {args.out} in {(time.perf_counter() - started) / 60:.1f} min")
     return 0
 

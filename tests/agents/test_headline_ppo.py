@@ -17,9 +17,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from agents.benchmark import paired_differences
 from agents.evaluation import heldout_sites, run_site_episodes
 from agents.policies import AnalyticPolicy, make_policy
-from agents.benchmark import paired_differences
 from agents.train import train
 from agents.train_config import load_train_config
 from tmgym.envs.config import load_config
