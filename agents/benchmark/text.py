@@ -245,7 +245,7 @@ def setup_section(m: Measurements, body: Body, command: str, config_name: str) -
 
 def goals_section(m: Measurements, figs: dict[str, Path], base: Path, timings: dict[str, float]) -> list[str]:
     """The goals table, its rules, the timing and the cost and training figures."""
-    cfg, o = m.config, m.config.oracle_settings()
+    o = m.config.oracle_settings()
     lines = ["## Goals\n",
              "| held-out set | (site, e) | nominal | analytic | PPO | oracle | PPO - analytic (paired, ± se) | PPO "
              "beats analytic | sites where PPO is worse by > 2 se | gap closed |",
@@ -435,7 +435,7 @@ def oracle_section(m: Measurements, figs: dict[str, Path], base: Path) -> list[s
     lines = ["## How good is the oracle?\n",
              f"The oracle's cost on fresh releases against its search budget at one site, ({lat:.1f}, {lon:.1f}) at "
              f"e = {cfg.restitution:g}"
-             f"{', the held-out site where eq. (11) loses most' if cfg.convergence_site == 'auto' else ''} "
+             f"{', the held-out site where eq. (11) loses most to the oracle' if cfg.convergence_site == 'auto' else ''} "
              f"(gain over eq. (11), paired; the benchmark uses {o.samples} x {o.iterations}):\n",
              "| samples x generations | releases simulated | search time (s) | cost on its sample | cost on fresh "
              "releases | gain over eq. (11) |", "|---|---|---|---|---|---|"]
