@@ -24,11 +24,11 @@ from reproduction.verdicts import Claim, Finding, judge, not_checked  # noqa: E4
 from tmgym import analytic  # noqa: E402
 from tmgym.bodies import Body, site_properties  # noqa: E402
 from tmgym.bodies.geodesy import surface_distance  # noqa: E402
-from tmgym.paths import CONFIG_DIR, PROJECT_ROOT  # noqa: E402
+from tmgym.paths import CONFIG_DIR, shapes_dir  # noqa: E402
 from tmgym.sim import simulate_batch  # noqa: E402
 
 #: the real Castalia shape model (Fig. 5), beside the checkout and never committed
-CASTALIA = PROJECT_ROOT.parent / "shared" / "shapes" / "castalia.obj"
+CASTALIA = shapes_dir() / "castalia.obj"
 #: the bag-of-balls marker design that feeds the simulator
 DESIGN = CONFIG_DIR / "marker" / "paper_1dof.yaml"
 

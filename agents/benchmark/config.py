@@ -8,8 +8,7 @@ from typing import Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from tmgym.config_types import describe_validation_error
-from tmgym.envs.config import resolve_path
-from tmgym.paths import CONFIG_DIR, PROJECT_ROOT
+from tmgym.paths import CONFIG_DIR, PROJECT_ROOT, find_config
 from tmgym.yaml_io import read_yaml
 
 from ..policies import OracleSettings
@@ -66,9 +65,8 @@ class BenchmarkConfig(BaseModel):
 
 
 def benchmark_config_path(name: str | Path) -> Path:
-    """The YAML file of a configs/benchmark name, or the given path (relative: as :func:`resolve_path` finds it)."""
-    text = str(name)
-    return BENCHMARK_CONFIG_DIR / f"{text}.yaml" if not text.endswith((".yaml", ".yml")) else resolve_path(text)
+    """The YAML file of a configs/benchmark name, or the given path (see :func:`tmgym.paths.find_config`)."""
+    return find_config("benchmark", name)
 
 
 def config_source(name: str | Path) -> str:

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
 import time
 import uuid
 from pathlib import Path
@@ -33,7 +32,7 @@ import pyarrow.dataset as ds
 import pyarrow.parquet as pq
 import yaml
 
-from tmgym.paths import PROJECT_ROOT
+from tmgym import version_info
 
 from .chunks import Chunk
 from .spec import CampaignSpec, file_sha256
@@ -53,19 +52,9 @@ class DatasetMismatch(RuntimeError):
 
 
 def code_version() -> dict[str, Any]:
-    """tmgym's version and, in a git checkout, the commit and whether the tree had local changes."""
-    import tmgym
-
-    out: dict[str, Any] = {"tmgym": tmgym.__version__}
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], cwd=PROJECT_ROOT, capture_output=True, text=True,
-                                timeout=10, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=PROJECT_ROOT,
-                               capture_output=True, text=True, timeout=10, check=True).stdout.strip() != ""
-        out.update(git_commit=commit, git_dirty=dirty)
-    except (OSError, subprocess.SubprocessError):
-        out.update(git_commit=None, git_dirty=None)
-    return out
+    """tmgym's version and, in a git checkout, the commit, ``git describe`` and whether the code had local changes
+    (changes under reports/ do not count): :func:`tmgym.version_info.code_version`."""
+    return version_info.code_version()
 
 
 def chunk_path(root: Path, chunk: Chunk) -> Path:

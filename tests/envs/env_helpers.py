@@ -1,10 +1,8 @@
 """Helpers of the environment tests (a uniquely named module, importable from every test file here)."""
 
-import os
 from pathlib import Path
 
 import numpy as np
-import pytest
 from shape_models import shape_model
 
 REPO = Path(__file__).resolve().parents[2]
