@@ -250,3 +250,19 @@ def test_surface_function_never_grows_faster_than_distance(which):
     step = np.linalg.norm(p - q, axis=1)
     assert np.all(gap <= step * (1.0 + 1e-12))
     assert np.max(gap / step) > 0.5  # and the bound is not vacuous
+
+
+def test_single_and_batch_runs_share_one_compiled_engine():
+    """The engine is specialised on array layouts: a single release and a batch must reach it with the same
+    types (else every body kind compiles the whole engine twice, ~20 s each on a fresh machine)."""
+    import numba
+
+    from tmgym.sim import engine
+
+    body = Ellipsoid.nominal()
+    p, n = body.surface_point(0.0, 45.0)
+    simulate(body, p + 100.0 * n, -0.1 * n)
+    simulate_batch(body, np.stack([p + 100.0 * n] * 3), np.stack([-0.1 * n] * 3), n_threads=1)
+    model = numba.typeof(body.kernel_model())
+    specialisations = [s for s in engine.run_range.signatures if s[0] == model]
+    assert len(specialisations) == 1, [str(s) for s in specialisations]

@@ -230,6 +230,38 @@ def test_slide_into_a_crease_of_the_embedded_body_comes_to_rest():
 
 # --- silent wrong answers: settled only when at rest by the rule, within max_time ------------------------------
 
+def _fast_prolate(spin_over_tip_breakup: float) -> Ellipsoid:
+    """A 300 x 100 x 100 m ellipsoid spun that many times faster than the rate at which its long end's
+    centrifugal force equals gravity there (so the ends fling a marker off, the waist holds it)."""
+    slow = Ellipsoid((300.0, 100.0, 100.0), density=2000.0, rotation_period=1e6)
+    tip_rate = math.sqrt(-slow.acceleration(np.array([300.0, 0.0, 0.0]))[0] / 300.0)
+    return Ellipsoid((300.0, 100.0, 100.0), density=2000.0, rotation_period=2.0 * math.pi / (tip_rate * spin_over_tip_breakup))
+
+
+@pytest.mark.parametrize("spin, lon", [(1.02, 5.0), (1.1, 10.0)])
+def test_a_slide_onto_ground_that_pulls_the_marker_off_lifts_off(spin, lon):
+    """Friction 0.05, e = 0.3, dropped from 1 m near a fast prolate body's long end: the slide ran to where the
+    effective gravity points off the surface (a_n = +1.1e-7 and +7.9e-7 m/s^2) and was reported settled there.
+    Nothing holds a marker there: the slide lifts off and the flight goes on to another ending; where a later
+    slide does come to rest, the surface presses on it and friction holds it (statics of the rest point)."""
+    body = _fast_prolate(spin)
+    p, n = body.surface_point(0.0, lon)
+    mu = 0.05
+    r = simulate(body, p + n, np.zeros(3), restitution=0.3, friction=mu, max_recorded_impacts=4096)
+    assert r.sliding_distance > 10.0 and r.n_impacts >= 2  # it landed, hopped and slid before lifting off
+    if r.status == "settled":
+        q = r.final_position
+        m = body.normal(q)
+        a = body.effective_gravity(q)
+        an = a @ m
+        assert an < 0.0 and np.linalg.norm(a - an * m) <= mu * -an * (1.0 + 1e-9)
+        assert r.final_tangential_speed == 0.0
+    else:  # (both releases here are flung off for good)
+        assert r.status == "escaped" and math.isnan(r.settling_time)
+        assert np.linalg.norm(r.final_position) > 10.0 * 300.0
+
+
+
 def test_slide_still_moving_at_max_time_is_a_timeout(nominal):
     """friction 1e-6 at (0, 45): a 5.98 km slide over 86,400 s with 0.091 m/s left was reported settled."""
     p, n = nominal.surface_point(0.0, 45.0)

@@ -31,14 +31,16 @@ Phases of one trajectory
    slides on the surface under Coulomb friction until at rest: its speed falls below 1e-7 m/s
    where static friction holds it on its facet, or (a concave crease or pit, where several facets
    hold it and a single facet's rule never does) it has restarted from rest 8 times within 1 mm.
-   That time and distance are added. The status is "settled" only if the marker is at rest by
+   Where the net acceleration (Coriolis included) turns away from the surface, nothing presses the
+   marker on it: it lifts off and flies on (for example flung from a fast rotator's long end).
+   The slides' time and distance are added. The status is "settled" only if the marker is at rest by
    these rules no later than ``max_time`` (settling_time <= max_time always).
 4. Other endings: escape (beyond ``escape_radius`` with positive two-body energy in the inertial
    frame, so in the point-mass limit it never returns); time-out (simulated time reaches
    ``max_time``: in flight, in the tail of hops (the settling time would pass max_time) or in a
    slide still moving at max_time); budget (the trajectory's compute budget is spent: ``max_steps``
    integration steps, accepted and rejected, ``max_impacts`` impacts, or ``max_slide_steps`` steps
-   of one slide). Budgets are counts, so results never depend on the machine; they bound the wall
+   of its slides). Budgets are counts, so results never depend on the machine; they bound the wall
    time of any release (docs/benchmarks.md gives the cost per step, impact and slide step).
    Unsettled trajectories report the last simulated state, NaN settling time.
 """
@@ -68,6 +70,7 @@ _LIFTS = 16  # lifts off the surface after a rebound, at most (the first always;
 _REST_SPEED = 1e-7  # m/s: a sliding marker slower than this is at rest if friction holds it
 _CREASE_RESTARTS = 8  # restarts from rest within _CREASE_RADIUS that make a crease (or pit) hold the marker
 _CREASE_RADIUS = 1e-3  # m
+_LIFTOFF = -1  # a slide's ending (never a status): the surface no longer presses on the marker, it flies again
 
 
 class SimParams(NamedTuple):
@@ -202,11 +205,13 @@ def _locate_impact(model, piece, y0, f0, y1, f1, g1, h, s_lo, s_hi, p, k, tmp, y
 
 
 @njit(cache=True, nogil=True)
-def _slide(model, i, p, mu, pos, vel, t, out):
-    """Coulomb sliding on the surface from time t until at rest, ``max_time`` or the slide budget.
+def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
+    """Coulomb sliding on the surface from time t until at rest, lift-off, ``max_time`` or ``max_steps`` steps.
 
-    Returns (sliding time, distance, end time, code, steps) with code SETTLED (at rest), TIMEOUT (still
-    moving at max_time) or BUDGET (``max_slide_steps`` spent). The marker stays on the surface: each
+    Returns (sliding time, distance, end time, code, steps) with code SETTLED (at rest, velocity zero), _LIFTOFF
+    (the net acceleration, Coriolis included, points off the surface: no normal force holds the marker, which
+    flies on from ``pos``, ``vel``), TIMEOUT (still moving at max_time) or BUDGET (the steps spent). While the
+    surface presses on it the marker stays on the surface: each
     explicit step moves it in the tangent plane under the tangential part of gravity + centrifugal +
     Coriolis and kinetic friction mu N (N the normal load), then projects it back onto the surface. A stop
     inside a step is resolved exactly; the marker is at rest when slower than _REST_SPEED and static
@@ -223,26 +228,32 @@ def _slide(model, i, p, mu, pos, vel, t, out):
     ax0 = pos[0]
     ay0 = pos[1]
     az0 = pos[2]
-    for _ in range(p.max_slide_steps):
+    for _ in range(max_steps):
         nx, ny, nz = surface_normal(model, pos[0], pos[1], pos[2])
         gx, gy, gz = gravity(model, pos[0], pos[1], pos[2])
         ax = gx + w * w * pos[0] + 2.0 * w * vel[1]
         ay = gy + w * w * pos[1] - 2.0 * w * vel[0]
         az = gz
         an = ax * nx + ay * ny + az * nz
-        normal_force = max(-an, 0.0)
-        atx = ax - an * nx
-        aty = ay - an * ny
-        atz = az - an * nz
-        at = math.sqrt(atx * atx + aty * aty + atz * atz)
         vn = vel[0] * nx + vel[1] * ny + vel[2] * nz
         vel[0] -= vn * nx
         vel[1] -= vn * ny
         vel[2] -= vn * nz
+        if an > 0.0:
+            code = _LIFTOFF
+            break
+        normal_force = -an
+        atx = ax - an * nx
+        aty = ay - an * ny
+        atz = az - an * nz
+        at = math.sqrt(atx * atx + aty * aty + atz * atz)
         speed = math.sqrt(vel[0] ** 2 + vel[1] ** 2 + vel[2] ** 2)
         fric = mu * normal_force
         if speed < _REST_SPEED:
-            if at <= fric or normal_force == 0.0:
+            if at <= fric:
+                vel[0] = 0.0
+                vel[1] = 0.0
+                vel[2] = 0.0
                 code = SETTLED
                 break
             speed = 0.0
@@ -476,21 +487,31 @@ def _run_one(model, i: int, pos0, vel0, e: float, mu: float, p: SimParams, out: 
                     y0[3] = vtx * scale
                     y0[4] = vty * scale
                     y0[5] = vtz * scale
-                    slide_t, slide_d, t_end, status, slide_steps = _slide(model, i, p, mu, y0[0:3], y0[3:6],
-                                                                          settle_t, out)
-                    settle_t = t_end if status == SETTLED else math.nan
-                    t = t_end
-                    vt_final = math.sqrt(y0[3] ** 2 + y0[4] ** 2 + y0[5] ** 2)
+                    dt_slide, d_slide, t, code, n_slide = _slide(model, i, p, mu, y0[0:3], y0[3:6], settle_t,
+                                                                 p.max_slide_steps - slide_steps, out)
+                    slide_t += dt_slide
+                    slide_d += d_slide
+                    slide_steps += n_slide
+                    if code != _LIFTOFF:
+                        status = code
+                        settle_t = t if code == SETTLED else math.nan
+                        vt_final = math.sqrt(y0[3] ** 2 + y0[4] ** 2 + y0[5] ** 2)
+                        break
+                    # lifted off: fly on from the slide's end (lifted below like a rebound)
+                    status = TIMEOUT
+                    settle_t = math.nan
+                    nx, ny, nz = surface_normal(model, y0[0], y0[1], y0[2])
+                    gn = 0.0
                 else:
                     vt_final = vt
                     t = settle_t
-                break
+                    break
             if n_imp >= p.max_impacts:
                 status = BUDGET
                 break
             # Lift the marker to the outside of the surface (by at most the impact tolerance) and fly on; in a
             # concave crease that can leave it inside the neighbouring facet: lift again along that one's normal.
-            d = surface_distance(model, yc[0], yc[1], yc[2])
+            d = surface_distance(model, y0[0], y0[1], y0[2])
             push = max(-d, 0.0) + 1e-9
             y0[0] += push * nx
             y0[1] += push * ny
@@ -578,4 +599,5 @@ def _first_inside(model, positions, lo: int, hi: int) -> int:
 @njit(cache=True, nogil=True)
 def first_inside(model, positions) -> int:
     """Index of the first position on or inside the surface, or -1."""
-    return _first_inside(borrowed(model), positions, 0, positions.shape[0])
+    # np.int64(0), not a literal 0: run_range's call has int64 bounds, and one specialisation serves both
+    return _first_inside(borrowed(model), positions, np.int64(0), positions.shape[0])

@@ -44,7 +44,8 @@ class SimulationResult:
     ``max_time``; the slide's state where a slide was cut). ``final_tangential_speed`` is the
     tangential speed the marker has there (zero after a friction slide has come to rest; NaN when
     it ended in flight). ``n_steps`` counts integration steps (accepted and rejected),
-    ``n_slide_steps`` the steps of the final slide.
+    ``n_slide_steps`` the steps of all its slides, and ``sliding_time``, ``sliding_distance`` their sums (a slide
+    can lift off where the surface stops pressing on the marker, which then flies on).
     """
 
     status: str

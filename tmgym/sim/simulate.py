@@ -151,7 +151,8 @@ def simulate_batch(body: Body, positions, velocities, restitution=0.1, *, fricti
     impact_tolerance : impact points are located to this distance from the surface (m, in (0, 0.01]).
     max_steps : integration steps per trajectory, accepted and rejected (integer in [1, 1e9]).
     max_impacts : impacts per trajectory (integer in [1, 1e9]).
-    max_slide_steps : steps of the final friction slide (integer in [1, 1e9]).
+    max_slide_steps : steps of its friction slides together (integer in [1, 1e9]; a slide that lifts off is
+        followed by flight and, maybe, another slide).
     max_recorded_impacts : impacts stored per trajectory (all are counted; integer >= 0).
     record_trajectory : store dense samples of each path (for plots), up to max_trajectory_points (integer >= 1).
         The stored impacts and points of one call may take at most MAX_OUTPUT_BYTES (4 GiB).
@@ -201,17 +202,19 @@ def _make_params(scale_height, max_time, rtol, atol, max_step, escape_radius, im
 def _allocate(n: int, k: int, m: int) -> Outputs:
     """Output arrays for n trajectories, k recorded impacts and m trajectory points each.
 
-    The per-trajectory numbers share two blocks (floats and integers) to keep allocation cheap.
+    Every array is C-contiguous whatever n is: the compiled engine is specialised on array layouts, so a
+    strided view for n > 1 (and a contiguous one for n = 1) would compile the whole engine twice per body kind.
+    The per-trajectory numbers share two blocks (rows of floats and of integers) to keep allocation cheap.
     """
-    f = np.empty((n, 16))
-    i = np.zeros((n, 4), np.int64)
+    f = np.empty((6, n))
+    i = np.zeros((4, n), np.int64)
     return Outputs(
-        status_code=np.zeros(n, np.int8), settling_time=f[:, 0], n_impacts=i[:, 0],
-        first_impact=f[:, 1:4], first_impact_time=f[:, 4], final_position=f[:, 5:8],
-        final_velocity=f[:, 8:11], final_tangential_speed=f[:, 11], final_time=f[:, 12],
-        sliding_time=f[:, 13], sliding_distance=f[:, 14], n_steps=i[:, 1], n_slide_steps=i[:, 3],
+        status_code=np.zeros(n, np.int8), settling_time=f[0], n_impacts=i[0],
+        first_impact=np.empty((n, 3)), first_impact_time=f[1], final_position=np.empty((n, 3)),
+        final_velocity=np.empty((n, 3)), final_tangential_speed=f[2], final_time=f[3],
+        sliding_time=f[4], sliding_distance=f[5], n_steps=i[1], n_slide_steps=i[3],
         impacts=np.empty((n, k, IMPACT_FIELDS)), trajectory_points=np.zeros((n, m, TRAJ_FIELDS)),
-        trajectory_length=i[:, 2],
+        trajectory_length=i[2],
     )
 
 
