@@ -230,6 +230,25 @@ def test_slide_into_a_crease_of_the_embedded_body_comes_to_rest():
 
 # --- silent wrong answers: settled only when at rest by the rule, within max_time ------------------------------
 
+def test_a_marker_creeping_under_a_net_pull_is_not_held_by_the_crease_rule():
+    """CI's derandomized draw (stop 16): near the pole of a 2763 x 1839 x 23 m ellipsoid the slope's pull beats
+    friction by 1.4e-9 m/s^2 (|a_t| 5.12e-8 > mu N 4.97e-8). Starting from rest the marker stayed below the rest
+    speed for its first steps, each was counted as a restart "within 1 mm", and after 8 it was reported settled in a
+    "crease" on a smooth ellipsoid after 7 s and 3.6e-8 m. It creeps on: nothing holds it."""
+    body = Ellipsoid((2762.90566306266, 1839.397205857213, 22.61043838104798), density=500.0,
+                     rotation_period=1137617.2500665656)
+    mu = 0.005327466371031934
+    r = simulate(body, [22.143944063077015, 0.0, 22.61563623450736], [0.0, 0.0, 0.0], restitution=0.994672533628968,
+                 friction=mu, max_time=20_000.0)
+    assert r.n_impacts == 1 and r.status == "timeout" and math.isnan(r.settling_time)
+    assert r.final_tangential_speed > 0.0 and r.sliding_distance > 0.01
+    # from (near) rest under a net pull that barely changes over its few centimetres: d = pull t^2 / 2
+    a = body.effective_gravity(r.impacts[0].point)
+    n = body.normal(r.impacts[0].point)
+    pull = np.linalg.norm(a - (a @ n) * n) - mu * -(a @ n)
+    assert pull > 0.0 and r.sliding_distance == pytest.approx(0.5 * pull * r.sliding_time**2, rel=0.05)
+
+
 def _fast_prolate(spin_over_tip_breakup: float) -> Ellipsoid:
     """A 300 x 100 x 100 m ellipsoid spun that many times faster than the rate at which its long end's
     centrifugal force equals gravity there (so the ends fling a marker off, the waist holds it)."""

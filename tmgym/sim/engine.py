@@ -30,7 +30,8 @@ Phases of one trajectory
    With friction mu > 0 the remaining hops' impulses brake the tangential speed, then the marker
    slides on the surface under Coulomb friction until at rest: its speed falls below 1e-7 m/s
    where static friction holds it on its facet, or (a concave crease or pit, where several facets
-   hold it and a single facet's rule never does) it has restarted from rest 8 times within 1 mm.
+   hold it and a single facet's rule never does) friction has stopped it and it has restarted
+   8 times within 1 mm.
    Where the net acceleration (Coriolis included) turns away from the surface, nothing presses the
    marker on it: it lifts off and flies on (for example flung from a fast rotator's long end).
    The slides' time and distance are added. The status is "settled" only if the marker is at rest by
@@ -215,7 +216,7 @@ def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
     explicit step moves it in the tangent plane under the tangential part of gravity + centrifugal +
     Coriolis and kinetic friction mu N (N the normal load), then projects it back onto the surface. A stop
     inside a step is resolved exactly; the marker is at rest when slower than _REST_SPEED and static
-    friction holds it on its facet (|a_t| <= mu N), or when it has had to restart from rest
+    friction holds it on its facet (|a_t| <= mu N), or when friction has stopped it and it has had to restart
     _CREASE_RESTARTS times within _CREASE_RADIUS: a concave crease or pit, where each facet alone would
     let it slide into the next one and back, holds it.
     """
@@ -256,15 +257,18 @@ def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
                 vel[2] = 0.0
                 code = SETTLED
                 break
+            # a restart from a stop (friction brought it to rest: v = 0 exactly), which the facet does not hold:
+            # count those near the first one. A slow start from rest (v != 0, still below _REST_SPEED) is no
+            # restart: under a net pull of 1e-9 m/s^2 a marker creeps on, it is not held.
+            if speed == 0.0:
+                if restarts > 0 and (pos[0] - ax0) ** 2 + (pos[1] - ay0) ** 2 + (pos[2] - az0) ** 2 <= _CREASE_RADIUS ** 2:
+                    restarts += 1
+                else:
+                    restarts = 1
+                    ax0 = pos[0]
+                    ay0 = pos[1]
+                    az0 = pos[2]
             speed = 0.0
-            # a restart from rest: the facet does not hold the marker; count restarts near the first one
-            if restarts > 0 and (pos[0] - ax0) ** 2 + (pos[1] - ay0) ** 2 + (pos[2] - az0) ** 2 <= _CREASE_RADIUS ** 2:
-                restarts += 1
-            else:
-                restarts = 1
-                ax0 = pos[0]
-                ay0 = pos[1]
-                az0 = pos[2]
             if restarts >= _CREASE_RESTARTS:
                 vel[0] = 0.0
                 vel[1] = 0.0
