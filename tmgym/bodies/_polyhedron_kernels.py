@@ -205,7 +205,7 @@ def _offsets(vertices, x, y, z):
     return rv
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def direct_field(p, x: float, y: float, z: float):
     """Potential and acceleration of the whole mesh at a point, direct O(V + E + F) sum.
 
@@ -569,7 +569,7 @@ def _face_closest(p, f, x, y, z):
                                   vt[c, 0], vt[c, 1], vt[c, 2])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def nearest_facet(p, x: float, y: float, z: float):
     """(face, closest x, y, z, feature, squared distance) of the facet nearest to the point.
 
@@ -657,7 +657,7 @@ def _feature_normal(normals, faces, vertex_pseudo, edge_pseudo, face_edges, f, f
     return edge_pseudo[e, 0], edge_pseudo[e, 1], edge_pseudo[e, 2]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def signed_distance(p, x: float, y: float, z: float) -> float:
     """Signed Euclidean distance (m) to the mesh: > 0 outside, < 0 inside, 0 on a facet."""
     f, cx, cy, cz, feat, d2 = nearest_facet(p, x, y, z)
@@ -939,7 +939,7 @@ def _axis_exit(q0: float, v: float, a: float, lo: float, hi: float, t_max: float
     return t
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _piece_reach(p, piece: int, x, y, z, vx, vy, vz, ax, ay, az, h: float) -> float:
     """How long within h the path x + v t + a t^2 / 2 stays within STEP_MARGIN of the cell ``piece``; -1 if the
     point itself is not that close to it."""
@@ -995,7 +995,7 @@ def grid_step_piece(p, piece: int, x, y, z, vx, vy, vz, ax, ay, az, h: float):
     return best, reach
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def grid_field_on(p, piece: int, x: float, y: float, z: float):
     """grid_field on the cell ``piece`` (from grid_piece) if the point lies within PIECE_MARGIN of it, else
     (or with piece -1) on the point's own cell. The cell's formula (interpolant plus its exact near terms) is smooth, and a
@@ -1033,7 +1033,7 @@ def _hermite(t):
             6.0 * t2 - 6.0 * t, -6.0 * t2 + 6.0 * t, 3.0 * t2 - 4.0 * t + 1.0, 3.0 * t2 - 2.0 * t)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def hermite_eval(p, cell: int, h: float, u: float, v: float, w: float):
     """Tricubic Hermite interpolant of the stored potential (per unit G rho) and its exact gradient."""
     bu = _hermite(u)
@@ -1226,7 +1226,7 @@ def face_edge_owners(face_ptr, cell_faces, edge_ptr, cell_edges, face_edges, n_e
     return own
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def grid_field(p, x: float, y: float, z: float):
     """(covered, U, gx, gy, gz) from the precomputed field; covered is False outside it."""
     cell, lev, u, v, w = grid_cell(p, x, y, z)
@@ -1236,7 +1236,7 @@ def grid_field(p, x: float, y: float, z: float):
     return True, val, gx, gy, gz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _cell_field(p, cell: int, h: float, u: float, v: float, w: float, x: float, y: float, z: float):
     """(U, gx, gy, gz) in SI units from one cell's formula: its interpolant plus its exact near terms."""
     val, gx, gy, gz = hermite_eval(p, cell, h, u, v, w)
@@ -1255,7 +1255,7 @@ def _cell_field(p, cell: int, h: float, u: float, v: float, w: float, x: float, 
 # ---------------------------------------------------------------------------------------------
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def polyhedron_acceleration(p, x: float, y: float, z: float):
     """Gravitational acceleration grad U (m/s^2): precomputed field where it covers, else the direct sum."""
     return polyhedron_acceleration_on(p, -1, x, y, z)  # piece -1: the point's own cell
@@ -1271,7 +1271,7 @@ def polyhedron_piece(p, x: float, y: float, z: float) -> int:
     return 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def polyhedron_step_piece(p, piece: int, x, y, z, vx, vy, vz, ax, ay, az, h: float):
     """(piece, step <= h) for the next integration step (grid_step_piece; the direct sum is one piece)."""
     if p.grid_on != 0:
@@ -1279,7 +1279,7 @@ def polyhedron_step_piece(p, piece: int, x, y, z, vx, vy, vz, ax, ay, az, h: flo
     return piece, h
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def polyhedron_acceleration_on(p, piece: int, x: float, y: float, z: float):
     """polyhedron_acceleration evaluated on a given piece (see grid_field_on; -1: the point's own).
 
@@ -1294,7 +1294,7 @@ def polyhedron_acceleration_on(p, piece: int, x: float, y: float, z: float):
     return gx, gy, gz
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def polyhedron_potential(p, x: float, y: float, z: float) -> float:
     """Gravitational potential U (m^2/s^2, positive; GM/r far away)."""
     if p.grid_on != 0:
@@ -1305,7 +1305,7 @@ def polyhedron_potential(p, x: float, y: float, z: float) -> float:
     return u
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _closest_in_cell(p, cell, x, y, z):
     """nearest_facet over the cell's near faces (same tie rule); face -1 if none is within sd_cap."""
     return _closest_listed(p, p.cell_face_ptr[cell], p.cell_face_ptr[cell + 1], x, y, z)
