@@ -211,6 +211,7 @@ def timed_chunk(log_dir, ctx, chunk):
     return table
 
 
+@pytest.mark.slow  # starts a 2-CPU Ray cluster and runs chunks on it: ~50 s on 2 cores
 def test_workers_caps_the_chunks_running_at_once_on_a_cluster(tmp_path, ray_2cpu):
     """On a 2-CPU cluster, workers=1 runs one chunk at a time: no two chunks' run times overlap."""
     logs = tmp_path / "logs"
