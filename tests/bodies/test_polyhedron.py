@@ -266,7 +266,7 @@ def test_fast_atan2_matches_libm_to_two_ulp_in_every_quadrant():
     and signed zeros; all four quadrants and both branches of its range reduction."""
     from numba import njit
 
-    from tmgym.bodies._polyhedron_kernels import fast_atan2
+    from tmgym.bodies._polyhedron_direct import fast_atan2
 
     @njit
     def many(y, x, out):

@@ -5,10 +5,15 @@ import pytest
 from numba import njit
 
 from tmgym.bodies import FieldGridSpec, embedded_irregular
-from tmgym.bodies import _polyhedron_kernels as pk
+from tmgym.bodies import _polyhedron_arrays as pa
+from tmgym.bodies import _polyhedron_direct as pd
+from tmgym.bodies import _polyhedron_grid as pg
+from tmgym.bodies import _polyhedron_node_data as pn
 from tmgym.bodies.field_grid import (cache_dir, cache_key, exterior_field, load_or_build, measure_error, plan_levels,
                                      sample_flight_points)
 from tmgym.bodies.kernel import PolyhedronModel, gravity_on, surface_function_many, surface_normal_many
+
+import polyhedron_jets as jets  # tests/bodies/polyhedron_jets.py
 
 # A coarse grid on a coarse mesh keeps the build to seconds for the structural tests; the accuracy is asserted on
 # the shipped default field of the shipped body (the session fixture ``shipped_embedded_field``), at the figures
@@ -87,7 +92,7 @@ def test_the_reported_error_is_the_error(body, grid, gridded):
     pts = sample_flight_points(body, spec.verify_points, spec.max_height, spec.inner_depth)  # the build's sample
     assert measure_error(body, grid, 0, points=pts) == grid.errors
     attached = grid.attach(body.arrays)
-    covered = np.array([pk.grid_cell(attached, *x)[0] >= 0 for x in pts])
+    covered = np.array([pg.grid_cell(attached, *x)[0] >= 0 for x in pts])
     outside = covered & (body.surface_function(pts) > 0.0)
     _, g_direct = body.direct_field(pts[outside])
     err = np.linalg.norm(gridded.acceleration(pts[outside]) - g_direct, axis=1) / np.linalg.norm(g_direct, axis=1)
@@ -108,17 +113,17 @@ def test_a_piece_of_the_field_is_its_cell_within_a_margin(shipped):
     _, g_direct = body.direct_field(pts)
     shifted = 0
     for x, gd in zip(pts, g_direct):
-        own = pk.grid_field(p, *x)
-        assert pk.grid_field_on(p, pk.grid_piece(p, *x), *x) == own
-        q = x + rng.uniform(-1.0, 1.0, 3) * pk.PIECE_MARGIN * h
-        piece_q = pk.grid_piece(p, *q)
-        on_q = pk.grid_field_on(p, piece_q, *x)
-        if piece_q != pk.grid_piece(p, *x) and body.surface_function(x) > 0.0:
+        own = pg.grid_field(p, *x)
+        assert pg.grid_field_on(p, pg.grid_piece(p, *x), *x) == own
+        q = x + rng.uniform(-1.0, 1.0, 3) * pg.PIECE_MARGIN * h
+        piece_q = pg.grid_piece(p, *q)
+        on_q = pg.grid_field_on(p, piece_q, *x)
+        if piece_q != pg.grid_piece(p, *x) and body.surface_function(x) > 0.0:
             shifted += 1
             assert on_q != own
             assert np.linalg.norm(np.array(on_q[2:]) - gd) < bound * np.linalg.norm(gd)
-        far = pk.grid_piece(p, *(x + [3.0 * h, 0.0, 0.0]))
-        assert pk.grid_field_on(p, far, *x) == own
+        far = pg.grid_piece(p, *(x + [3.0 * h, 0.0, 0.0]))
+        assert pg.grid_field_on(p, far, *x) == own
     assert shifted > 20
 
 
@@ -132,18 +137,18 @@ def test_a_trial_stage_below_the_grid_continues_its_piece(body, gridded):
     checked = 0
     for s, n in zip(sites, normals):
         start = s + 0.5 * n
-        piece = pk.grid_piece(p, *start)
-        cell, lev, _, _, _ = pk.grid_cell(p, *start)
+        piece = pg.grid_piece(p, *start)
+        cell, lev, _, _, _ = pg.grid_cell(p, *start)
         assert piece >= 0 and lev == 0
         deep = s - 3.0 * h * n
-        assert pk.grid_cell(p, *deep)[0] < 0 and body.surface_function(deep) < 0.0
-        ok, u, gx, gy, gz = pk.grid_field_on(p, piece, *deep)
+        assert pg.grid_cell(p, *deep)[0] < 0 and body.surface_function(deep) < 0.0
+        ok, u, gx, gy, gz = pg.grid_field_on(p, piece, *deep)
         # the cell's own formula (interpolant plus near terms) at local coordinates outside [0, 1]
         lo = p.grid_origin[0] + h * np.floor((start - p.grid_origin[0]) / h)
         uvw = (deep - lo) / h
-        val, hx, hy, hz = pk.hermite_eval(p, cell, h, *uvw)
+        val, hx, hy, hz = pg.hermite_eval(p, cell, h, *uvw)
         has_near = p.cell_edge_ptr[cell + 1] > p.cell_edge_ptr[cell]
-        nu, nx, ny, nz = pk.near_terms(p, cell, *deep) if has_near else (0.0, 0.0, 0.0, 0.0)
+        nu, nx, ny, nz = pg.near_terms(p, cell, *deep) if has_near else (0.0, 0.0, 0.0, 0.0)
         k = p.g_rho
         assert ok
         np.testing.assert_allclose([u, gx, gy, gz], [k * (val + nu), k * (hx + nx), k * (hy + ny), k * (hz + nz)],
@@ -151,8 +156,8 @@ def test_a_trial_stage_below_the_grid_continues_its_piece(body, gridded):
         assert not np.allclose([gx, gy, gz], body.direct_field(deep)[1], rtol=1e-6)  # not the direct sum
         checked += 1
     assert checked == 3
-    top = pk.grid_piece(p, *(sites[0] + 150.0 * normals[0]))
-    assert top >= 0 and not pk.grid_field_on(p, top, *(sites[0] + 400.0 * normals[0]))[0]
+    top = pg.grid_piece(p, *(sites[0] + 150.0 * normals[0]))
+    assert top >= 0 and not pg.grid_field_on(p, top, *(sites[0] + 400.0 * normals[0]))[0]
 
 
 def test_grid_levels_cover_the_band_without_gaps(body):
@@ -228,11 +233,11 @@ def test_grid_field_is_conservative_within_a_cell(body, grid):
     checked = 0
     del rng
     for x in pts:
-        cell, lev, u, v, w = pk.grid_cell(p, *x)
+        cell, lev, u, v, w = pg.grid_cell(p, *x)
         if cell < 0 or min(u, v, w, 1 - u, 1 - v, 1 - w) * p.grid_h[lev] < 10 * h:
             continue
-        ok, _, gx, gy, gz = pk.grid_field(p, *x)
-        fd = [(pk.grid_field(p, *(x + h * e))[1] - pk.grid_field(p, *(x - h * e))[1]) / (2 * h) for e in np.eye(3)]
+        ok, _, gx, gy, gz = pg.grid_field(p, *x)
+        fd = [(pg.grid_field(p, *(x + h * e))[1] - pg.grid_field(p, *(x - h * e))[1]) / (2 * h) for e in np.eye(3)]
         assert np.linalg.norm(np.array(fd) - [gx, gy, gz]) < 1e-6 * np.linalg.norm([gx, gy, gz])
         checked += 1
     assert checked > 100
@@ -336,7 +341,7 @@ def test_full_field_derivatives_against_finite_differences(body):
     out = np.empty(20)
 
     def full(x):
-        pk.full_field(p, *x, out)
+        jets.full_field(p, *x, out)
         return out.copy()
 
     h = 1e-3
@@ -348,28 +353,28 @@ def test_full_field_derivatives_against_finite_differences(body):
         assert abs(d[2][7] - f0[19]) < 1e-6 * np.abs(f0[10:]).max()  # U_xyz = d/dz U_xy
         inside = round(float(body.winding_number(x)))
         assert abs(f0[4] + f0[5] + f0[6] + 4.0 * np.pi * inside) < 1e-9  # trace of H: -4 pi inside, 0 outside
-        pk.full_field8(p, *x, out[:8])
+        pn.full_field8(p, *x, out[:8])
         np.testing.assert_allclose(out[:8], f0[SLOTS], rtol=1e-12, atol=1e-15)
 
 
 @pytest.mark.slow
 def test_term_jets_sum_to_the_full_field_and_match_finite_differences(body):
     p = body.arrays._replace(g_rho=1.0)
-    s = pk.make_scratch()
+    s = jets.make_scratch()
     out = np.empty(20)
     ref = np.empty(20)
     faces = np.arange(len(body.faces))
     edges = np.arange(len(p.edges))
     x = body.surface_point(20.0, 30.0)[0] * 1.01
-    pk.terms_jet(p, faces, edges, *x, out, s)
-    pk.full_field(p, *x, ref)
+    jets.terms_jet(p, faces, edges, *x, out, s)
+    jets.full_field(p, *x, ref)
     # term by term derivatives are not the Werner-Scheeres sums, but over the closed mesh they agree
     np.testing.assert_allclose(out, ref, rtol=1e-10, atol=1e-10 * np.abs(ref).max())
     sub_f = faces[:7]
     sub_e = np.unique(p.face_edges[sub_f])[::2]  # a cell's near edges: some of its near faces' edges
 
     def jet(y):
-        pk.terms_jet(p, sub_f, sub_e, *y, out, s)
+        jets.terms_jet(p, sub_f, sub_e, *y, out, s)
         return out.copy()
 
     j0 = jet(x)
@@ -381,19 +386,19 @@ def test_term_jets_sum_to_the_full_field_and_match_finite_differences(body):
     # the 8-slot jets used by the build give the same numbers
     o8 = np.zeros(8)
     for e in sub_e:
-        pk.edge_jet8(p, e, *x, o8)
+        pn.edge_jet8(p, e, *x, o8)
     for f in sub_f:
-        pk.face_jet8(p, f, *x, o8)
+        pn.face_jet8(p, f, *x, o8)
     np.testing.assert_allclose(o8, j0[SLOTS], rtol=1e-11, atol=1e-14)
     # and near_terms (run time) the same potential and gradient
     face_ptr, edge_ptr = np.array([0, len(sub_f)]), np.array([0, len(sub_e)])
-    owns = pk.face_edge_owners(face_ptr, sub_f.astype(np.int32), edge_ptr, sub_e.astype(np.int32), p.face_edges,
+    owns = pg.face_edge_owners(face_ptr, sub_f.astype(np.int32), edge_ptr, sub_e.astype(np.int32), p.face_edges,
                                len(p.edges))
     owned = [p.face_edges[f, k] for f, bits in zip(sub_f, owns) for k in range(3) if bits >> k & 1]
     assert sorted(owned) == sorted(sub_e)  # each listed edge added once, and no other
     q = p._replace(cell_face_ptr=face_ptr, cell_faces=sub_f.astype(np.int32), cell_edge_ptr=edge_ptr,
                    cell_edges=sub_e.astype(np.int32), cell_face_owns=owns)
-    np.testing.assert_allclose(pk.near_terms(q, 0, *x), j0[:4], rtol=1e-12)
+    np.testing.assert_allclose(pg.near_terms(q, 0, *x), j0[:4], rtol=1e-12)
 
 
 def test_hermite_cell_reproduces_a_tricubic_exactly():
@@ -407,12 +412,12 @@ def test_hermite_cell_reproduces_a_tricubic_exactly():
                 2 * x**3 * y + 6 * y * z**2, 6 * x**2 * y)
 
     data = [f(*(o + h * np.array([c & 1, (c >> 1) & 1, (c >> 2) & 1]))) for c in range(8)]
-    p = pk.empty_polyhedron_arrays()._replace(cell_corners=np.arange(8, dtype=np.int32)[None, :],
+    p = pa.empty_polyhedron_arrays()._replace(cell_corners=np.arange(8, dtype=np.int32)[None, :],
                                               node_data=np.array(data, dtype=np.float32))
     rng = np.random.default_rng(0)
     for _ in range(5):
         u = rng.random(3)
-        val = np.array(pk.hermite_eval(p, 0, h, *u))
+        val = np.array(pg.hermite_eval(p, 0, h, *u))
         ex = np.array(f(*(o + h * u))[:4])
         # float32 node storage limits this to ~1e-7 relative
         np.testing.assert_allclose(val, ex, rtol=2e-6, atol=2e-6 * np.abs(ex).max())
@@ -435,15 +440,15 @@ def test_smooth_field_is_continuous_across_cells_and_within_its_error(body, smoo
     pts = sample_flight_points(body, 300, 150.0, 2.0, seed=11)
     checked = 0
     for x in pts:
-        cell, lev, u, _, _ = pk.grid_cell(p, *x)
+        cell, lev, u, _, _ = pg.grid_cell(p, *x)
         h = p.grid_h[lev]
         xb = x - np.array([u * h, 0.0, 0.0])  # on the cell's lower x face
-        lo = pk.grid_cell(p, *(xb - [1e-7 * h, 0, 0]))
-        hi = pk.grid_cell(p, *(xb + [1e-7 * h, 0, 0]))
+        lo = pg.grid_cell(p, *(xb - [1e-7 * h, 0, 0]))
+        hi = pg.grid_cell(p, *(xb + [1e-7 * h, 0, 0]))
         if cell < 0 or lo[0] < 0 or lo[0] == hi[0] or lo[1] != hi[1]:
             continue
-        ga = np.array(pk.grid_field(p, *(xb - [1e-7 * h, 0, 0]))[2:])
-        gb = np.array(pk.grid_field(p, *(xb + [1e-7 * h, 0, 0]))[2:])
+        ga = np.array(pg.grid_field(p, *(xb - [1e-7 * h, 0, 0]))[2:])
+        gb = np.array(pg.grid_field(p, *(xb + [1e-7 * h, 0, 0]))[2:])
         assert np.linalg.norm(ga - gb) < 1e-5 * np.linalg.norm(ga)
         checked += 1
     assert checked > 100
@@ -510,10 +515,10 @@ def test_face_under_finds_the_facet_just_above_a_point_and_nothing_outside(body)
     for f in range(0, len(body.faces), 97):
         n = p.face_normals[f]
         c = body.vertices[body.faces[f]].mean(axis=0)
-        assert pk.face_under(p, *(c - 0.05 * n)) == f
-        assert pk.face_under(p, *(c + 0.05 * n)) == -1
+        assert pd.face_under(p, *(c - 0.05 * n)) == f
+        assert pd.face_under(p, *(c + 0.05 * n)) == -1
         hits += 1
-    assert hits >= 3 and pk.face_under(p, 0.0, 0.0, 0.0) == -1
+    assert hits >= 3 and pd.face_under(p, 0.0, 0.0, 0.0) == -1
 
 
 def test_near_edges_are_those_within_the_near_radius(body, grid):
@@ -553,17 +558,17 @@ def test_step_piece_ends_a_step_where_its_path_leaves_the_cell(body, gridded):
         v = rng.normal(scale=0.2, size=3)
         a = rng.normal(scale=1e-4, size=3)
         h = 120.0
-        piece, step = pk.grid_step_piece(p, -1, *x, *v, *a, h)
-        own = pk.grid_piece(p, *x)
+        piece, step = pg.grid_step_piece(p, -1, *x, *v, *a, h)
+        own = pg.grid_piece(p, *x)
         if own < 0:
             assert piece == -1 and step == h
             continue
         assert 0.0 < step <= h
-        assert step >= pk._piece_reach(p, own, *x, *v, *a, h) > 0.0
-        lev, ix, iy, iz = pk._piece_cell(p, piece)
+        assert step >= pg.piece_reach(p, own, *x, *v, *a, h) > 0.0
+        lev, ix, iy, iz = pg.piece_cell(p, piece)
         hl = p.grid_h[lev]
-        lo = p.grid_origin[lev] + hl * (np.array([ix, iy, iz]) - pk.STEP_MARGIN)
-        hi = lo + hl * (1.0 + 2.0 * pk.STEP_MARGIN)
+        lo = p.grid_origin[lev] + hl * (np.array([ix, iy, iz]) - pg.STEP_MARGIN)
+        hi = lo + hl * (1.0 + 2.0 * pg.STEP_MARGIN)
         t = np.linspace(0.0, step, 41)[:, None]
         path = x + v * t + 0.5 * a * t**2
         assert np.all(path >= lo - 1e-9) and np.all(path <= hi + 1e-9)
@@ -588,10 +593,10 @@ def test_exact_near_terms_continue_the_exterior_field_below_a_facet(shipped):
     for f in range(0, len(body.faces), 61):
         n = body.arrays.face_normals[f]
         c = body.vertices[body.faces[f]].mean(axis=0)
-        piece = pk.grid_piece(p, *c)
+        piece = pg.grid_piece(p, *c)
         if piece < 0 or p.cell_edge_ptr[p.grid_cell_slot[piece] + 1] == p.cell_edge_ptr[p.grid_cell_slot[piece]]:
             continue  # a cell without near terms
-        grid = lambda x: np.array(pk.grid_field_on(p, piece, *x)[2:])  # noqa: E731 - one cell's formula
+        grid = lambda x: np.array(pg.grid_field_on(p, piece, *x)[2:])  # noqa: E731 - one cell's formula
         direct = lambda x: body.direct_field(x)[1]  # noqa: E731
 
         assert abs(normal_derivative_jump(direct, c, n, d) - k) < 0.02 * k
@@ -614,7 +619,7 @@ def test_near_terms_sum_each_near_face_and_edge_once(body, gridded):
     pts = sample_flight_points(body, 300, 20.0, 0.0, seed=5)
     checked = 0
     for x in pts:
-        cell = pk.grid_cell(p, *x)[0]
+        cell = pg.grid_cell(p, *x)[0]
         lo, hi = p.cell_edge_ptr[cell], p.cell_edge_ptr[cell + 1]
         if cell < 0 or lo == hi:
             continue
@@ -624,9 +629,9 @@ def test_near_terms_sum_each_near_face_and_edge_once(body, gridded):
         assert sorted(owned) == sorted(p.cell_edges[lo:hi])  # every near edge, once
         jets = np.zeros(8)
         for f in faces:
-            pk.face_jet8(p, f, *x, jets)
+            pn.face_jet8(p, f, *x, jets)
         for e in p.cell_edges[lo:hi]:
-            pk.edge_jet8(p, e, *x, jets)
-        np.testing.assert_allclose(pk.near_terms(p, cell, *x), jets[:4], rtol=1e-10, atol=1e-12 * abs(jets[0]))
+            pn.edge_jet8(p, e, *x, jets)
+        np.testing.assert_allclose(pg.near_terms(p, cell, *x), jets[:4], rtol=1e-10, atol=1e-12 * abs(jets[0]))
         checked += 1
     assert checked > 100

@@ -23,7 +23,7 @@ disk, keyed by the mesh's hash and the grid options (not the density: values are
   that pass within ``near_radius`` (an edge term is singular only on its own segment) are
   summed exactly at run time, and only the rest - smooth in the cell - is interpolated: the cell's
   corner data are the full values minus the exact derivatives of its near terms
-  (:func:`tmgym.bodies._polyhedron_kernels.face_jet8` / ``edge_jet8``). The cut through the
+  (:func:`tmgym.bodies._polyhedron_node_data.face_jet8` / ``edge_jet8``). The cut through the
   surface at the edge of the near patch leaves the interpolated remainder an error of about
   0.2 h^3 / near_radius^2 (per unit G rho), which sets the defaults. Just below a facet the near
   terms give the exterior field continued through it (see ``near_terms``): no jump of the Hessian
@@ -61,16 +61,17 @@ import os
 import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 from numba import njit
 
 from .._parallel import run_chunked
-from . import _polyhedron_kernels as _pk
-
-if TYPE_CHECKING:  # pragma: no cover
-    from .polyhedron import Polyhedron
+from ._polyhedron_arrays import PolyhedronArrays, empty_polyhedron_arrays
+from ._polyhedron_direct import face_under
+from ._polyhedron_grid import PIECE_MARGIN, face_edge_owners, grid_cell, grid_field, grid_field_on, grid_piece
+from ._polyhedron_node_data import add_continuation, edge_jet8, face_jet8, full_field8
+from ._polyhedron_spatial import faces_within, nearest_facet, pseudo_normal, signed_distance
 
 FORMAT_VERSION = 7
 #: the PolyhedronArrays fields a grid provides
@@ -80,6 +81,21 @@ _SQRT3_2 = math.sqrt(3.0) / 2.0
 #: lattice origins sit this fraction of a cell off the mesh's box: an irrational shift keeps lattice planes off
 #: axis-aligned facets
 LATTICE_SHIFT = 0.1234567
+
+
+class GridBody(Protocol):
+    """What a build needs of a body: a :class:`tmgym.bodies.Polyhedron`, described here rather than imported, so
+    that this module and the body's do not import each other."""
+
+    mean_radius: float
+    bounding_radius: float
+    mesh_hash: str
+    arrays: PolyhedronArrays
+    vertices: np.ndarray
+
+    def surface_point(self, lat_deg, lon_deg) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def surface_function(self, points) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)
@@ -121,7 +137,7 @@ class FieldGridSpec:
     verify_points: int = 4000
     cache: bool = True
 
-    def resolved(self, body: "Polyhedron") -> "FieldGridSpec":
+    def resolved(self, body: GridBody) -> "FieldGridSpec":
         """The spec with every default filled in and every value checked (ValueError names the option)."""
         h_default = body.mean_radius / 64.0
         h0 = h_default if self.spacing is None else _positive(self.spacing, "spacing")
@@ -178,12 +194,12 @@ class FieldGrid:
     build_seconds: float = 0.0
     timings: dict[str, float] = field(default_factory=dict)
 
-    def attach(self, poly: _pk.PolyhedronArrays) -> _pk.PolyhedronArrays:
+    def attach(self, poly: PolyhedronArrays) -> PolyhedronArrays:
         """``poly`` with this field switched on."""
         arrays = {k: v for k, v in self.arrays.items() if k != "sd_cap"}
         bound = float(np.linalg.norm(poly.vertices, axis=1).max())
-        owns = _pk.face_edge_owners(arrays["cell_face_ptr"], arrays["cell_faces"], arrays["cell_edge_ptr"],
-                                    arrays["cell_edges"], poly.face_edges, poly.edges.shape[0])
+        owns = face_edge_owners(arrays["cell_face_ptr"], arrays["cell_faces"], arrays["cell_edge_ptr"],
+                                arrays["cell_edges"], poly.face_edges, poly.edges.shape[0])
         return poly._replace(grid_on=1, sd_cap=float(self.arrays["sd_cap"]), grid_bound=bound, cell_face_owns=owns,
                              **arrays)
 
@@ -229,7 +245,7 @@ def cache_key(mesh_hash: str, spec: FieldGridSpec) -> str:
     return hashlib.sha256(payload.encode()).hexdigest()[:32]
 
 
-def load_or_build(body: "Polyhedron", spec: FieldGridSpec | None = None) -> FieldGrid:
+def load_or_build(body: GridBody, spec: FieldGridSpec | None = None) -> FieldGrid:
     """The body's field grid from the disk cache, or built (and cached) if absent."""
     spec = (spec or FieldGridSpec()).resolved(body)
     key = cache_key(body.mesh_hash, spec)
@@ -262,7 +278,7 @@ def _load(path: Path, spec: FieldGridSpec, mesh_hash: str) -> FieldGrid | None:
         return None
     if meta.get("mesh") != mesh_hash or meta.get("version") != FORMAT_VERSION:
         return None
-    ref = _pk.empty_polyhedron_arrays()
+    ref = empty_polyhedron_arrays()
     if set(arrays) != set(_GRID_FIELDS) | {"sd_cap"}:
         return None
     for k, a in arrays.items():
@@ -290,7 +306,7 @@ class LevelSpec:
     hi: float
 
 
-def plan_levels(body: "Polyhedron", spec: FieldGridSpec) -> list[LevelSpec]:
+def plan_levels(body: GridBody, spec: FieldGridSpec) -> list[LevelSpec]:
     """The lattices for ``spec`` (resolved): level 0 across the surface, coarser ones clear of it."""
     h0 = spec.spacing
     levels: list[LevelSpec] = []
@@ -311,7 +327,7 @@ def _margin(spec: FieldGridSpec, h: float) -> float:
     return spec.far_margin * h * (h / spec.spacing) ** spec.far_growth
 
 
-def build_field_grid(body: "Polyhedron", spec: FieldGridSpec | None = None,
+def build_field_grid(body: GridBody, spec: FieldGridSpec | None = None,
                      levels: list[LevelSpec] | None = None) -> FieldGrid:
     """Tabulate the field of ``body`` (see the module docstring) and measure its error."""
     t0 = time.perf_counter()
@@ -491,7 +507,7 @@ def _near_edges(p, centre: np.ndarray, candidates: np.ndarray, radius: float) ->
     return el[keep]
 
 
-def sample_flight_points(body: "Polyhedron", n: int, max_height: float, inner_depth: float,
+def sample_flight_points(body: GridBody, n: int, max_height: float, inner_depth: float,
                          seed: int = 12345) -> np.ndarray:
     """Random points where a marker (or a trial step) can be: above random surface points at log-uniform
     heights from 1 mm to ``max_height``, and a share just below the surface down to ``inner_depth``."""
@@ -517,12 +533,12 @@ def sample_flight_points(body: "Polyhedron", n: int, max_height: float, inner_de
 CONTINUATIONS = ("nearest", "under")
 
 
-def exterior_field(body: "Polyhedron", points: np.ndarray,
+def exterior_field(body: GridBody, points: np.ndarray,
                    through: str = "nearest") -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(U, g, continued) of the exterior field, exact: the direct sum outside the body, and below the surface its
     continuation through one facet, which the precomputed fields stand for there: ``"nearest"``, the nearest
     facet (the smooth field's nodes), or ``"under"``, the facet the point lies just below
-    (:func:`_polyhedron_kernels.face_under`; the exact near terms). ``continued`` flags the points continued."""
+    (:func:`._polyhedron_direct.face_under`; the exact near terms). ``continued`` flags the points continued."""
     if through not in CONTINUATIONS:
         raise ValueError(f"through must be one of {CONTINUATIONS}, got {through!r}")
     pts = np.ascontiguousarray(points, dtype=np.float64)
@@ -535,7 +551,7 @@ def exterior_field(body: "Polyhedron", points: np.ndarray,
     return k * data[:, 0], k * np.ascontiguousarray(data[:, 1:4]), flags.astype(bool)
 
 
-def measure_error(body: "Polyhedron", grid: FieldGrid, n: int, points: np.ndarray | None = None) -> dict[str, float]:
+def measure_error(body: GridBody, grid: FieldGrid, n: int, points: np.ndarray | None = None) -> dict[str, float]:
     """Largest relative errors of |g| (|g_grid - g| / |g|) and of U against the field the grid stands for (the
     direct sum outside; below the surface its continuation, :func:`exterior_field`), over covered points: all of
     them (``g_rel_max``), those outside the body where a marker flies (``g_rel_max_outside``) and those below
@@ -579,7 +595,7 @@ def _grid_many(p, points):
 @njit(cache=True, nogil=True)
 def _grid_fill(p, pts, out, lo, hi):
     for i in range(lo, hi):
-        ok, u, gx, gy, gz = _pk.grid_field(p, pts[i, 0], pts[i, 1], pts[i, 2])
+        ok, u, gx, gy, gz = grid_field(p, pts[i, 0], pts[i, 1], pts[i, 2])
         out[i, 0] = 1.0 if ok else 0.0
         out[i, 1] = u
         out[i, 2] = gx
@@ -598,11 +614,11 @@ def _grid_on_neighbour(p, points: np.ndarray, shifts: np.ndarray) -> np.ndarray:
 @njit(cache=True, nogil=True)
 def _grid_on_fill(p, pts, shifts, out, lo, hi):
     for i in range(lo, hi):
-        _, lev, _, _, _ = _pk.grid_cell(p, pts[i, 0], pts[i, 1], pts[i, 2])
-        d = _pk.PIECE_MARGIN * p.grid_h[max(lev, 0)]
-        piece = _pk.grid_piece(p, pts[i, 0] + d * shifts[i, 0], pts[i, 1] + d * shifts[i, 1],
-                               pts[i, 2] + d * shifts[i, 2])
-        _, _, gx, gy, gz = _pk.grid_field_on(p, piece, pts[i, 0], pts[i, 1], pts[i, 2])
+        _, lev, _, _, _ = grid_cell(p, pts[i, 0], pts[i, 1], pts[i, 2])
+        d = PIECE_MARGIN * p.grid_h[max(lev, 0)]
+        piece = grid_piece(p, pts[i, 0] + d * shifts[i, 0], pts[i, 1] + d * shifts[i, 1],
+                           pts[i, 2] + d * shifts[i, 2])
+        _, _, gx, gy, gz = grid_field_on(p, piece, pts[i, 0], pts[i, 1], pts[i, 2])
         out[i, 0] = gx
         out[i, 1] = gy
         out[i, 2] = gz
@@ -626,7 +642,7 @@ def _signed_distances(p, pts: np.ndarray) -> np.ndarray:
 @njit(cache=True, nogil=True)
 def _sd_fill(p, pts, out, lo, hi):
     for i in range(lo, hi):
-        out[i] = _pk.signed_distance(p, pts[i, 0], pts[i, 1], pts[i, 2])
+        out[i] = signed_distance(p, pts[i, 0], pts[i, 1], pts[i, 2])
 
 
 def _full_at(p, nodes: np.ndarray) -> np.ndarray:
@@ -638,7 +654,7 @@ def _full_at(p, nodes: np.ndarray) -> np.ndarray:
 @njit(cache=True, nogil=True)
 def _full_fill(p, nodes, out, lo, hi):
     for i in range(lo, hi):
-        _pk.full_field8(p, nodes[i, 0], nodes[i, 1], nodes[i, 2], out[i])
+        full_field8(p, nodes[i, 0], nodes[i, 1], nodes[i, 2], out[i])
 
 
 def _faces_near(p, centres: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -663,38 +679,8 @@ def _faces_near(p, centres: np.ndarray, radius: np.ndarray) -> tuple[np.ndarray,
 
 @njit(cache=True, nogil=True)
 def _near_fill(p, centres, radius, buf, dist, counts, lo, hi):
-    stack = np.empty(128, dtype=np.int64)
-    cap = buf.shape[1]
     for i in range(lo, hi):
-        r2 = radius[i] * radius[i]
-        x = centres[i, 0]
-        y = centres[i, 1]
-        z = centres[i, 2]
-        n = 0
-        stack[0] = 0
-        top = 1
-        while top > 0:
-            top -= 1
-            node = stack[top]
-            if _pk._box_dist2(p, node, x, y, z) > r2:
-                continue
-            left = p.bvh_child[node, 0]
-            if left >= 0:
-                stack[top] = left
-                stack[top + 1] = p.bvh_child[node, 1]
-                top += 2
-                continue
-            s = p.bvh_range[node, 0]
-            for m in range(s, s + p.bvh_range[node, 1]):
-                f = p.bvh_faces[m]
-                cx, cy, cz, _ = _pk._face_closest(p, f, x, y, z)
-                d2 = (x - cx) ** 2 + (y - cy) ** 2 + (z - cz) ** 2
-                if d2 <= r2:
-                    if n < cap:
-                        buf[i, n] = f
-                        dist[i, n] = math.sqrt(d2)
-                    n += 1
-        counts[i] = n
+        counts[i] = faces_within(p, centres[i, 0], centres[i, 1], centres[i, 2], radius[i], buf[i], dist[i])
 
 
 @njit(cache=True)
@@ -730,9 +716,9 @@ def _near_corner_fill(p, near_cells, corners, nodes, node_data, face_ptr, faces,
             z = nodes[row, 2]
             jet[:] = 0.0
             for j in range(edge_ptr[c], edge_ptr[c + 1]):
-                _pk.edge_jet8(p, edges[j], x, y, z, jet)
+                edge_jet8(p, edges[j], x, y, z, jet)
             for j in range(face_ptr[c], face_ptr[c + 1]):
-                _pk.face_jet8(p, faces[j], x, y, z, jet)
+                face_jet8(p, faces[j], x, y, z, jet)
             for q in range(8):
                 out[8 * m + k, q] = node_data[row, q] - jet[q]
 
@@ -752,13 +738,13 @@ def _continue_fill(p, nodes, data, flags, lo, hi, under=False):
         x = nodes[i, 0]
         y = nodes[i, 1]
         z = nodes[i, 2]
-        f, cx, cy, cz, feat, d2 = _pk.nearest_facet(p, x, y, z)
-        nx, ny, nz = _pk._pseudo_normal(p, f, feat)
+        f, cx, cy, cz, feat, d2 = nearest_facet(p, x, y, z)
+        nx, ny, nz = pseudo_normal(p, f, feat)
         if d2 == 0.0 or (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0:
             continue  # outside the body the field stays the direct sum
         if under:
-            f = _pk.face_under(p, x, y, z)
+            f = face_under(p, x, y, z)
             if f < 0:
                 continue
-        _pk.add_continuation(p, f, x, y, z, data[i])
+        add_continuation(p, f, x, y, z, data[i])
         flags[i] = 1

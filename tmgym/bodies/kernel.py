@@ -53,7 +53,7 @@ class EllipsoidModel(NamedTuple):
 
 
 class PolyhedronModel(NamedTuple):
-    """Compiled view of a constant-density polyhedron (see ``_polyhedron_kernels``)."""
+    """Compiled view of a constant-density polyhedron (its table: ``_polyhedron_arrays``)."""
 
     gm: float
     omega: float

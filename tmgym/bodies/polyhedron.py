@@ -1,6 +1,6 @@
 """A constant-density closed triangle mesh in uniform rotation: real asteroid shape models.
 
-Gravity is the exact Werner & Scheeres (1997) polyhedron field (:mod:`._polyhedron_kernels`),
+Gravity is the exact Werner & Scheeres (1997) polyhedron field (:mod:`._polyhedron_direct`),
 optionally served near the body by a precomputed, cached field (:mod:`.field_grid`) whose
 error against the direct formula is measured when it is built. Contact queries use a
 bounding-volume hierarchy of the facets.
@@ -20,9 +20,12 @@ from numba import njit
 
 from .._parallel import run_chunked
 from ..constants import G, SECONDS_PER_HOUR
-from . import _polyhedron_kernels as _pk
 from . import kernel as _k
+from ._polyhedron_arrays import PolyhedronArrays, empty_polyhedron_arrays
+from ._polyhedron_direct import direct_field, direct_laplacian
+from ._polyhedron_spatial import LEAF_SIZE, build_bvh, ray_outermost, self_intersections
 from .base import SIZE_RANGE_M, Body, as_flag, as_real, check_density, check_range, direction_of, rotation_rate
+from .field_grid import FieldGridSpec, load_or_build
 from .mesh_io import MeshError, mesh_source, read_mesh, unit_scale, validate_mesh
 
 FieldKind = Literal["direct", "grid"]
@@ -46,7 +49,7 @@ def principal_frame(vertices: np.ndarray, faces: np.ndarray) -> tuple[np.ndarray
     return com, axes
 
 
-def build_arrays(vertices: np.ndarray, faces: np.ndarray, g_rho: float) -> _pk.PolyhedronArrays:
+def build_arrays(vertices: np.ndarray, faces: np.ndarray, g_rho: float) -> PolyhedronArrays:
     """Per-face and per-edge precomputation of the Werner-Scheeres sums, pseudo-normals and the BVH."""
     v = np.ascontiguousarray(vertices, dtype=np.float64)
     f = np.ascontiguousarray(faces, dtype=np.int64)
@@ -84,9 +87,9 @@ def build_arrays(vertices: np.ndarray, faces: np.ndarray, g_rho: float) -> _pk.P
     tri = v[f]
     centroid = tri.mean(axis=1)
     spheres = np.concatenate([centroid, np.linalg.norm(tri - centroid[:, None, :], axis=2).max(axis=1)[:, None]], 1)
-    lo, hi, child, rng, order = _pk.build_bvh(np.ascontiguousarray(tri.min(axis=1)),
-                                              np.ascontiguousarray(tri.max(axis=1)), _pk.LEAF_SIZE)
-    empty = _pk.empty_polyhedron_arrays()
+    lo, hi, child, rng, order = build_bvh(np.ascontiguousarray(tri.min(axis=1)),
+                                          np.ascontiguousarray(tri.max(axis=1)), LEAF_SIZE)
+    empty = empty_polyhedron_arrays()
     return empty._replace(
         g_rho=float(g_rho), vertices=v, faces=f, face_normals=np.ascontiguousarray(normals), face_offsets=offsets,
         face_edges=np.ascontiguousarray(face_edges, dtype=np.int64), edges=np.ascontiguousarray(edges, dtype=np.int64),
@@ -168,14 +171,12 @@ class Polyhedron(Body):
             spec = spec.resolved(self)  # every option checked against the body, before anything is built
         self._arrays = build_arrays(self._vertices, self._faces, G * self.density)
         if check_self_intersection:
-            pairs = _pk.self_intersections(self._arrays, 10)
+            pairs = self_intersections(self._arrays, 10)
             if len(pairs):
                 raise MeshError(f"self-intersecting mesh: facets {pairs[0, 0]} and {pairs[0, 1]} cross"
                                 f"{' (and more)' if len(pairs) > 1 else ''}")
         self._field_grid = None
         if spec is not None:
-            from .field_grid import load_or_build
-
             self._use_field_grid(load_or_build(self, spec))
 
     # --- construction ------------------------------------------------------------------------
@@ -217,8 +218,6 @@ class Polyhedron(Body):
         spec = _grid_spec(new._grid_options)
         new._field_grid = None
         if field == "grid":
-            from .field_grid import load_or_build
-
             new._use_field_grid(load_or_build(new, spec))
         return new
 
@@ -240,7 +239,7 @@ class Polyhedron(Body):
         return self._faces
 
     @property
-    def arrays(self) -> _pk.PolyhedronArrays:
+    def arrays(self) -> PolyhedronArrays:
         """The plain arrays compiled code uses (without the precomputed field)."""
         return self._arrays
 
@@ -325,8 +324,6 @@ class Polyhedron(Body):
 def _grid_spec(options: dict | None):
     """A FieldGridSpec from the ``grid`` options; ValueError naming an unknown option or a value of the wrong kind
     (its ranges are checked by ``FieldGridSpec.resolved``)."""
-    from .field_grid import FieldGridSpec
-
     if options is None:
         options = {}
     if not isinstance(options, dict):
@@ -353,19 +350,19 @@ def _signed_volume(v: np.ndarray, f: np.ndarray) -> float:
 @njit(cache=True, nogil=True)
 def _direct_many(p, pts, out, lo, hi):
     for i in range(lo, hi):
-        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = _pk.direct_field(p, pts[i, 0], pts[i, 1], pts[i, 2])
+        out[i, 0], out[i, 1], out[i, 2], out[i, 3] = direct_field(p, pts[i, 0], pts[i, 1], pts[i, 2])
 
 
 @njit(cache=True, nogil=True)
 def _laplacian_many(p, pts, out, lo, hi):
     for i in range(lo, hi):
-        out[i] = _pk.direct_laplacian(p, pts[i, 0], pts[i, 1], pts[i, 2])
+        out[i] = direct_laplacian(p, pts[i, 0], pts[i, 1], pts[i, 2])
 
 
 @njit(cache=True, nogil=True)
 def _rays_many(p, d, pts, nrm, lo, hi):
     for i in range(lo, hi):
-        t, f = _pk.ray_outermost(p, 0.0, 0.0, 0.0, d[i, 0], d[i, 1], d[i, 2])
+        t, f = ray_outermost(p, 0.0, 0.0, 0.0, d[i, 0], d[i, 1], d[i, 2])
         if f < 0:
             for k in range(3):
                 pts[i, k] = np.nan
