@@ -169,14 +169,15 @@ def closest_point_triangle(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return ax + abx * v + acx * w, ay + aby * v + acy * w, az + abz * v + acz * w, 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def bvh_walk(bvh_child, bvh_range, bvh_faces, query, state, skip, left_first, visit) -> bool:
     """Depth-first walk of a BVH, the one traversal under every query of this module.
 
     ``skip(node, query, state)`` prunes a node (and its subtree), ``left_first(left, right, query, state)``
     picks which child to open first, ``visit(face, query, state)`` handles each face of a leaf that is not
     skipped and returns True to end the walk. ``state`` is what the callbacks update (arrays). Returns True if
-    a visit ended the walk.
+    a visit ended the walk. Inlined into each query: passed to a compiled call, the callbacks would be run-time
+    values, which numba cannot cache.
     """
     stack = np.empty(_STACK, dtype=np.int64)
     stack[0] = 0
