@@ -21,7 +21,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 def _served(p, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(level, has near terms) of the cell serving each point; level -1 where no cell does (the direct sum)."""
-    from tmgym.bodies import _polyhedron_kernels as pk
+    from tmgym.bodies import _polyhedron_grid as pk
 
     level = np.full(len(pts), -1)
     near = np.zeros(len(pts), dtype=bool)
