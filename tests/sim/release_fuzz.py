@@ -444,10 +444,17 @@ def _impact_law(imp, e: float, mu: float) -> list[str]:
 
 
 def _first_trapping_impact(body: Body, opts: Options, imps) -> int | None:
-    """Index of the first recorded impact whose rebound apex is below the scale height (None: none)."""
+    """Index of the first recorded impact whose rebound apex is below the scale height and after which the marker
+    did not lift off a friction slide (None: none).
+
+    With friction the hops of a trapping impact end in a slide, which lifts off where the surface stops pressing on
+    the marker: a later impact is then allowed, no earlier than the end of the trapping impact's tail of hops."""
     for k, imp in enumerate(imps):
         if _apex(body, imp.point, imp.normal, imp.velocity_out)[1] < opts.scale_height * (1.0 - REL):
-            return k
+            lifted = (opts.friction > 0.0 and k + 1 < len(imps) and opts.restitution < 1.0
+                      and imps[k + 1].time >= imp.time + _tail(body, imp, opts.restitution) * (1.0 - 1e-9))
+            if not lifted:
+                return k
     return None
 
 

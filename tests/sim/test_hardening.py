@@ -249,6 +249,33 @@ def test_a_marker_creeping_under_a_net_pull_is_not_held_by_the_crease_rule():
     assert pull > 0.0 and r.sliding_distance == pytest.approx(0.5 * pull * r.sliding_time**2, rel=0.05)
 
 
+@pytest.mark.parametrize("rotation_period, pos, vel, kw", [
+    # release 11 of the stress run (seed 0): friction 2e-5 in a crease whose pull along the crease line (2.05e-5
+    # m/s^2) beats what friction can hold (4.6e-9): it was reported at rest there by the crease rule
+    (68400.0, [75.46287588699508, 83.38384242885732, 122.09387810803084],
+     [4.741156436973085e-05, -0.00015058069869254928, 0.00010620983405675857],
+     dict(restitution=0.06417012931378063, friction=2.0851469450492485e-05, scale_height=15.393261268750676)),
+    # release 843: a slide that lifts off, flies on and times out (the check took the first trapping impact for
+    # the last one)
+    (11127.497134347632, [-163.53976978951124, -142.09346511605835, 163.3185695214744],
+     [0.48021705938823767, -0.3395130488550524, -0.2821200874389478],
+     dict(restitution=0.0, friction=0.006715735026424331, scale_height=2.4579482508173687,
+          max_time=1086.2492395094912)),
+])
+def test_stress_releases_on_the_shipped_field_keep_every_rule(shipped_embedded_field, rotation_period, pos, vel, kw):
+    """Two releases of ``scripts/stress_sim.py --kinds embedded --n 2000 --seed 0`` (docs/benchmarks.md, Stress),
+    checked against every rule of tests/sim/release_fuzz.py (a settled marker at rest by statics of the facets it
+    touches, the settling rule at the right impact)."""
+    import release_fuzz as fz
+
+    body = embedded_irregular(rotation_period=rotation_period, field="grid")
+    assert len(body.kernel_model().poly.grid_h) > 0  # the shipped field, from the cache the fixture filled
+    opts = fz.Options(kw["restitution"], friction=kw["friction"], scale_height=kw["scale_height"],
+                      max_time=kw.get("max_time", 86_400.0))
+    r = simulate(body, pos, vel, max_recorded_impacts=4096, **kw)
+    assert fz.violations(body, fz.surface_oracle(body), opts, r) == []
+
+
 def _fast_prolate(spin_over_tip_breakup: float) -> Ellipsoid:
     """A 300 x 100 x 100 m ellipsoid spun that many times faster than the rate at which its long end's
     centrifugal force equals gravity there (so the ends fling a marker off, the waist holds it)."""

@@ -31,7 +31,8 @@ Phases of one trajectory
    slides on the surface under Coulomb friction until at rest: its speed falls below 1e-7 m/s
    where static friction holds it on its facet, or (a concave crease or pit, where several facets
    hold it and a single facet's rule never does) friction has stopped it and it has restarted
-   8 times within 1 mm.
+   8 times within 1 mm, and the facets of its last stops hold it by statics (normal reactions >= 0,
+   the pull along the crease line within friction).
    Where the net acceleration (Coriolis included) turns away from the surface, nothing presses the
    marker on it: it lifts off and flies on (for example flung from a fast rotator's long end).
    The slides' time and distance are added. The status is "settled" only if the marker is at rest by
@@ -206,6 +207,62 @@ def _locate_impact(model, piece, y0, f0, y1, f1, g1, h, s_lo, s_hi, p, k, tmp, y
 
 
 @njit(cache=True, nogil=True)
+def _crease_holds(n1, n2, ax, ay, az, mu):
+    """Whether two facets (unit normals n1, n2) meeting in a crease hold a marker under acceleration a: their
+    normal reactions l1, l2 >= 0 carry -a but for its part along the crease line e, which friction must carry,
+    |a . e| <= mu (l1 + l2). Parallel normals are no crease (False)."""
+    ex = n1[1] * n2[2] - n1[2] * n2[1]
+    ey = n1[2] * n2[0] - n1[0] * n2[2]
+    ez = n1[0] * n2[1] - n1[1] * n2[0]
+    le = math.sqrt(ex * ex + ey * ey + ez * ez)
+    if le < 1e-9:
+        return False
+    ex /= le
+    ey /= le
+    ez /= le
+    ae = ax * ex + ay * ey + az * ez
+    rx = -(ax - ae * ex)
+    ry = -(ay - ae * ey)
+    rz = -(az - ae * ez)
+    c = n1[0] * n2[0] + n1[1] * n2[1] + n1[2] * n2[2]
+    r1 = rx * n1[0] + ry * n1[1] + rz * n1[2]
+    r2 = rx * n2[0] + ry * n2[1] + rz * n2[2]
+    det = 1.0 - c * c
+    l1 = (r1 - c * r2) / det
+    l2 = (r2 - c * r1) / det
+    return l1 >= 0.0 and l2 >= 0.0 and abs(ae) <= mu * (l1 + l2)
+
+
+@njit(cache=True, nogil=True)
+def _contacts_hold(normals, ax, ay, az, mu):
+    """Whether the facets of the last three stops (rows of ``normals``) hold a marker under acceleration a at
+    rest: any two of them as a crease (:func:`_crease_holds`), or all three as a pit whose normal reactions
+    alone carry -a (Cramer's rule, every reaction >= 0)."""
+    for i in range(3):
+        for j in range(i + 1, 3):
+            if _crease_holds(normals[i], normals[j], ax, ay, az, mu):
+                return True
+    a0 = normals[0]
+    a1 = normals[1]
+    a2 = normals[2]
+    # det [a0 a1 a2] (normals as columns) and the reactions of -a
+    det = (a0[0] * (a1[1] * a2[2] - a1[2] * a2[1]) - a1[0] * (a0[1] * a2[2] - a0[2] * a2[1])
+           + a2[0] * (a0[1] * a1[2] - a0[2] * a1[1]))
+    if abs(det) < 1e-9:
+        return False
+    bx = -ax
+    by = -ay
+    bz = -az
+    l0 = (bx * (a1[1] * a2[2] - a1[2] * a2[1]) - a1[0] * (by * a2[2] - bz * a2[1])
+          + a2[0] * (by * a1[2] - bz * a1[1])) / det
+    l1 = (a0[0] * (by * a2[2] - bz * a2[1]) - bx * (a0[1] * a2[2] - a0[2] * a2[1])
+          + a2[0] * (a0[1] * bz - a0[2] * by)) / det
+    l2 = (a0[0] * (a1[1] * bz - a1[2] * by) - a1[0] * (a0[1] * bz - a0[2] * by)
+          + bx * (a0[1] * a1[2] - a0[2] * a1[1])) / det
+    return l0 >= 0.0 and l1 >= 0.0 and l2 >= 0.0
+
+
+@njit(cache=True, nogil=True)
 def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
     """Coulomb sliding on the surface from time t until at rest, lift-off, ``max_time`` or ``max_steps`` steps.
 
@@ -217,8 +274,9 @@ def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
     Coriolis and kinetic friction mu N (N the normal load), then projects it back onto the surface. A stop
     inside a step is resolved exactly; the marker is at rest when slower than _REST_SPEED and static
     friction holds it on its facet (|a_t| <= mu N), or when friction has stopped it and it has had to restart
-    _CREASE_RESTARTS times within _CREASE_RADIUS: a concave crease or pit, where each facet alone would
-    let it slide into the next one and back, holds it.
+    _CREASE_RESTARTS times within _CREASE_RADIUS and the facets of its last stops hold it together
+    (:func:`_contacts_hold`): a concave crease or pit, where each facet alone would let it slide into the next
+    one and back. A crease that does not hold it (the pull along the crease line beats friction) lets it go on.
     """
     w = model.omega
     t0 = t
@@ -229,6 +287,7 @@ def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
     ax0 = pos[0]
     ay0 = pos[1]
     az0 = pos[2]
+    stop_normals = np.zeros((3, 3))  # the facet normals of the last three stops (a ring)
     for _ in range(max_steps):
         nx, ny, nz = surface_normal(model, pos[0], pos[1], pos[2])
         gx, gy, gz = gravity(model, pos[0], pos[1], pos[2])
@@ -261,6 +320,10 @@ def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
             # count those near the first one. A slow start from rest (v != 0, still below _REST_SPEED) is no
             # restart: under a net pull of 1e-9 m/s^2 a marker creeps on, it is not held.
             if speed == 0.0:
+                k = restarts % 3
+                stop_normals[k, 0] = nx
+                stop_normals[k, 1] = ny
+                stop_normals[k, 2] = nz
                 if restarts > 0 and (pos[0] - ax0) ** 2 + (pos[1] - ay0) ** 2 + (pos[2] - az0) ** 2 <= _CREASE_RADIUS ** 2:
                     restarts += 1
                 else:
@@ -269,7 +332,7 @@ def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
                     ay0 = pos[1]
                     az0 = pos[2]
             speed = 0.0
-            if restarts >= _CREASE_RESTARTS:
+            if restarts >= _CREASE_RESTARTS and _contacts_hold(stop_normals, ax, ay, az, mu):
                 vel[0] = 0.0
                 vel[1] = 0.0
                 vel[2] = 0.0
