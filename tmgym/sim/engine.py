@@ -31,7 +31,7 @@ Phases of one trajectory
    slides on the surface under Coulomb friction until at rest: its speed falls below 1e-7 m/s
    where static friction holds it on its facet, or (a concave crease or pit, where several facets
    hold it and a single facet's rule never does) friction has stopped it and it has restarted
-   8 times within 1 mm, and the facets of its last stops hold it by statics (normal reactions >= 0,
+   8 times within 1 mm, and the last facets it slid on hold it by statics (normal reactions >= 0,
    the pull along the crease line within friction).
    Where the net acceleration (Coriolis included) turns away from the surface, nothing presses the
    marker on it: it lifts off and flies on (for example flung from a fast rotator's long end).
@@ -235,8 +235,7 @@ def _crease_holds(n1, n2, ax, ay, az, mu):
 
 @njit(cache=True, nogil=True)
 def _contacts_hold(normals, ax, ay, az, mu):
-    """Whether the facets of the last three stops (rows of ``normals``) hold a marker under acceleration a at
-    rest: any two of them as a crease (:func:`_crease_holds`), or all three as a pit whose normal reactions
+    """Whether the last three facets under a marker (rows of ``normals``) hold it under acceleration a at rest: any two of them as a crease (:func:`_crease_holds`), or all three as a pit whose normal reactions
     alone carry -a (Cramer's rule, every reaction >= 0)."""
     for i in range(3):
         for j in range(i + 1, 3):
@@ -274,7 +273,7 @@ def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
     Coriolis and kinetic friction mu N (N the normal load), then projects it back onto the surface. A stop
     inside a step is resolved exactly; the marker is at rest when slower than _REST_SPEED and static
     friction holds it on its facet (|a_t| <= mu N), or when friction has stopped it and it has had to restart
-    _CREASE_RESTARTS times within _CREASE_RADIUS and the facets of its last stops hold it together
+    _CREASE_RESTARTS times within _CREASE_RADIUS and the last facets it slid on hold it together
     (:func:`_contacts_hold`): a concave crease or pit, where each facet alone would let it slide into the next
     one and back. A crease that does not hold it (the pull along the crease line beats friction) lets it go on.
     """
@@ -287,9 +286,15 @@ def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
     ax0 = pos[0]
     ay0 = pos[1]
     az0 = pos[2]
-    stop_normals = np.zeros((3, 3))  # the facet normals of the last three stops (a ring)
+    contact_normals = np.zeros((3, 3))  # the last three distinct facet normals under the marker (a ring)
+    last = 0
     for _ in range(max_steps):
         nx, ny, nz = surface_normal(model, pos[0], pos[1], pos[2])
+        if nx * contact_normals[last, 0] + ny * contact_normals[last, 1] + nz * contact_normals[last, 2] < 1.0 - 1e-12:
+            last = (last + 1) % 3
+            contact_normals[last, 0] = nx
+            contact_normals[last, 1] = ny
+            contact_normals[last, 2] = nz
         gx, gy, gz = gravity(model, pos[0], pos[1], pos[2])
         ax = gx + w * w * pos[0] + 2.0 * w * vel[1]
         ay = gy + w * w * pos[1] - 2.0 * w * vel[0]
@@ -320,10 +325,6 @@ def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
             # count those near the first one. A slow start from rest (v != 0, still below _REST_SPEED) is no
             # restart: under a net pull of 1e-9 m/s^2 a marker creeps on, it is not held.
             if speed == 0.0:
-                k = restarts % 3
-                stop_normals[k, 0] = nx
-                stop_normals[k, 1] = ny
-                stop_normals[k, 2] = nz
                 if restarts > 0 and (pos[0] - ax0) ** 2 + (pos[1] - ay0) ** 2 + (pos[2] - az0) ** 2 <= _CREASE_RADIUS ** 2:
                     restarts += 1
                 else:
@@ -332,7 +333,7 @@ def _slide(model, i, p, mu, pos, vel, t, max_steps, out):
                     ay0 = pos[1]
                     az0 = pos[2]
             speed = 0.0
-            if restarts >= _CREASE_RESTARTS and _contacts_hold(stop_normals, ax, ay, az, mu):
+            if restarts >= _CREASE_RESTARTS and _contacts_hold(contact_normals, ax, ay, az, mu):
                 vel[0] = 0.0
                 vel[1] = 0.0
                 vel[2] = 0.0
