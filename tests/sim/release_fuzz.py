@@ -296,23 +296,33 @@ def rule_of(violation: str) -> str:
     return violation.split(":", 1)[0]
 
 
-def _apex(body: Body, point: np.ndarray, normal: np.ndarray, v_out: np.ndarray) -> tuple[float, float]:
-    """(g_n, expected rebound apex (m)) after an impact; apex inf where g_n <= 0 (no return)."""
+def _normal_load(body: Body, point: np.ndarray, normal: np.ndarray, v_out: np.ndarray) -> float:
+    """The settling rule's normal acceleration (m/s^2) after an impact: g_n, the effective gravity along -n; where
+    g_n <= 0 (centrifugal beats gravity along n) the documented rule adds the Coriolis term of the rebound velocity,
+    -2 omega (n_x v_y - n_y v_x)."""
     gn = float(-normal @ body.effective_gravity(point))
+    if gn <= 0.0:
+        gn -= 2.0 * body.omega * float(normal[0] * v_out[1] - normal[1] * v_out[0])
+    return gn
+
+
+def _apex(body: Body, point: np.ndarray, normal: np.ndarray, v_out: np.ndarray) -> tuple[float, float]:
+    """(normal acceleration of the rule, expected rebound apex (m)) after an impact; apex inf where it is <= 0."""
+    gn = _normal_load(body, point, normal, v_out)
     vn = float(normal @ v_out)
     return gn, (vn * vn / (2.0 * gn) if gn > 0.0 else math.inf)
 
 
 def _tail(body: Body, imp, e: float) -> float:
     """Duration (s) of the geometric series of hops after an impact, 2 n.v' / (g_n (1 - e))."""
-    gn = float(-imp.normal @ body.effective_gravity(imp.point))
+    gn = _normal_load(body, imp.point, imp.normal, imp.velocity_out)
     return 2.0 * float(imp.normal @ imp.velocity_out) / (gn * (1.0 - e))
 
 
 def _tail_passes(body: Body, opts: Options, r) -> bool:
     """Whether a time-out before max_time is the documented one: the run ended at its last impact, which meets
     the settling rule, and that impact's tail of hops would end after max_time (so the marker is not at rest by
-    then). Where g_n <= 0 the engine's rule adds the Coriolis term, which this check does not recompute."""
+    then). Where g_n <= 0 the rule's normal acceleration includes the Coriolis term (:func:`_normal_load`)."""
     if r.n_impacts == 0 or len(r.impact_table) < r.n_impacts:
         return False
     imp = r.impacts[-1]

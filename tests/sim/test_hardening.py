@@ -276,6 +276,23 @@ def test_stress_releases_on_the_shipped_field_keep_every_rule(shipped_embedded_f
     assert fz.violations(body, fz.surface_oracle(body), opts, r) == []
 
 
+def test_a_coriolis_held_rest_on_castalia_keeps_every_rule(shape_model):
+    """Castalia release 15 of the stress run (seed 0, 2 h spin, e = 0): where g_n = -2.5e-5 m/s^2 only the Coriolis
+    force of the rebound holds the marker on, and the settling rule uses it (documented); the check applies the
+    same rule (it used g_n alone and called the apex infinite). The direct field: no grid to build."""
+    import release_fuzz as fz
+
+    body = Polyhedron.from_file(shape_model("castalia.obj"), unit="km", density=2100.0, rotation_period=7200.0)
+    pos = [278.3491173438839, -387.9912783346579, -136.02607827482262]
+    vel = [-0.14862620633963883, 0.13449787254762952, -0.042139457333026424]
+    opts = fz.Options(0.0, scale_height=0.4151793464404841)
+    r = simulate(body, pos, vel, restitution=0.0, scale_height=opts.scale_height, max_recorded_impacts=4096)
+    imp = r.impacts[0]
+    assert r.status == "settled" and r.n_impacts == 1
+    assert -imp.normal @ body.effective_gravity(imp.point) < 0.0  # the centrifugal force wins along n
+    assert fz.violations(body, fz.surface_oracle(body), opts, r) == []
+
+
 def _fast_prolate(spin_over_tip_breakup: float) -> Ellipsoid:
     """A 300 x 100 x 100 m ellipsoid spun that many times faster than the rate at which its long end's
     centrifugal force equals gravity there (so the ends fling a marker off, the waist holds it)."""
