@@ -42,6 +42,9 @@ from tmgym.sim.engine import STATUS_NAMES
 
 #: keywords of :func:`tmgym.sim.simulate` this engine has (the per-trajectory budgets of issue #17 are new)
 SIMULATE_KEYWORDS = frozenset(inspect.signature(simulate).parameters)
+#: simulate's defaults: the budgets a release without explicit caps runs under
+SIMULATE_DEFAULTS = {k: p.default for k, p in inspect.signature(simulate).parameters.items()
+                     if p.default is not inspect.Parameter.empty}
 HAS_BUDGET_STATUS = "budget" in STATUS_NAMES
 DOCUMENTED_STATUSES = frozenset({"settled", "escaped", "timeout"} | ({"budget"} if HAS_BUDGET_STATUS else set()))
 
@@ -369,8 +372,8 @@ def _field_rules(body: Body, opts: Options, r, escape_radius: float | None) -> l
     elif not r.final_time <= t_max:
         bad.append(f"final-time-after-max-time: final_time {r.final_time!r} > max_time {opts.max_time!r} "
                    f"({r.status})")
-    max_steps = opts.cap("max_steps", 200_000)
-    max_impacts = opts.cap("max_impacts", 1 << 62)
+    max_steps = opts.cap("max_steps", SIMULATE_DEFAULTS.get("max_steps", 200_000))
+    max_impacts = opts.cap("max_impacts", SIMULATE_DEFAULTS.get("max_impacts", 1 << 62))
     if r.n_steps > max_steps:
         bad.append(f"steps-over-budget: n_steps {r.n_steps} > max_steps {max_steps}")
     if r.n_impacts > max_impacts:
@@ -412,11 +415,13 @@ def _impact_rules(oracle: SurfaceOracle, opts: Options, r) -> list[str]:
     if not (np.array_equal(table[0, 1:4], r.first_impact) and table[0, 0] == r.first_impact_time):
         bad.append(f"first-impact-mismatch: {r.first_impact.tolist()} at {r.first_impact_time!r} is not impact 0 "
                    f"{table[0, :4].tolist()}")
-    dist = oracle.distance(table[:, 1:4])
+    # a point's coordinates resolve distances only to a few ulps of its radius (2.3e-13 m at 1.4 km): allow those
+    slack = 8.0 * np.finfo(float).eps * np.linalg.norm(table[:, 1:4], axis=1)
+    dist = oracle.distance(table[:, 1:4]) - slack
     k = int(np.argmax(dist))
     if dist[k] > opts.impact_tolerance:
-        bad.append(f"impact-off-surface: impact {k} of {r.n_impacts} (t={times[k]!r} s) lies {dist[k]:.3g} m from "
-                   f"the surface (impact_tolerance {opts.impact_tolerance:g} m)")
+        bad.append(f"impact-off-surface: impact {k} of {r.n_impacts} (t={times[k]!r} s) lies {dist[k]:.3g} m beyond "
+                   f"rounding from the surface (impact_tolerance {opts.impact_tolerance:g} m)")
     if oracle.mesh is None:  # a facet normal is ambiguous at an edge; an ellipsoid's normal is not
         off = np.linalg.norm(oracle.normal(table[:, 1:4]) - table[:, 10:13], axis=1)
         k = int(np.argmax(off))

@@ -293,6 +293,30 @@ def test_a_coriolis_held_rest_on_castalia_keeps_every_rule(shape_model):
     assert fz.violations(body, fz.surface_oracle(body), opts, r) == []
 
 
+@pytest.mark.parametrize("axes, density, period, pos, vel, kw", [
+    # release 3161 of the 100,000 ellipsoid stress run: 2,000 impacts, the default max_impacts, end it "budget"
+    ((3413.435125663256, 273.9644438529476, 161.9049911863997), 6859.2558965147955, 30139.8700461642,
+     [-15.773707718753563, -66.4965772642421, 157.19972692659772],
+     [0.00027153107138621165, -0.0005389515035862416, -7.960450436809158e-05],
+     dict(restitution=0.9993773444272815, scale_height=0.01015683565360736)),
+    # release 82719: an impact 9.9996e-10 m from the surface (exact closest point), which the check's first-order
+    # distance put at 1.00001e-9 m, beyond the 1e-9 m tolerance by less than the coordinates' rounding at 1.4 km
+    ((2952.1932841364805, 372.0875971822004, 125.14485797537955), 4701.420147312119, 796620.6601310179,
+     [1448.9566433496616, -324.2135734234332, -4.3093799763107326],
+     [0.00010414548135725631, -0.0008625792522219058, 0.004762013111704935],
+     dict(restitution=0.9966939773791784, scale_height=0.0020007711127153836, max_time=117315.03441207137)),
+])
+def test_stress_releases_on_ellipsoids_keep_every_rule(axes, density, period, pos, vel, kw):
+    """Two releases of ``scripts/stress_sim.py --kinds ellipsoid --n 100000 --seed 0`` against every rule of
+    tests/sim/release_fuzz.py (budgets at simulate's defaults, impact points within the tolerance)."""
+    import release_fuzz as fz
+
+    body = Ellipsoid(axes, density=density, rotation_period=period)
+    opts = fz.Options(kw["restitution"], scale_height=kw["scale_height"], max_time=kw.get("max_time", 86_400.0))
+    r = simulate(body, pos, vel, max_recorded_impacts=4096, **kw)
+    assert fz.violations(body, fz.surface_oracle(body), opts, r) == []
+
+
 def _fast_prolate(spin_over_tip_breakup: float) -> Ellipsoid:
     """A 300 x 100 x 100 m ellipsoid spun that many times faster than the rate at which its long end's
     centrifugal force equals gravity there (so the ends fling a marker off, the waist holds it)."""
