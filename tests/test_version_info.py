@@ -42,3 +42,29 @@ def test_not_a_checkout(tmp_path):
     v = code_version(tmp_path)  # tmp_path is outside any git checkout
     assert v["git_commit"] is None and v["git_dirty"] is None and v["tmgym"] == __version__
     assert "not a git checkout" in version_line(v)
+
+
+def test_same_code_ignores_commits_that_only_change_reports(tmp_path):
+    from tmgym.version_info import same_code
+
+    (tmp_path / "reports").mkdir()
+    (tmp_path / "code.py").write_text("x = 1\n")
+    _git(tmp_path, "init", "-q")
+    _git(tmp_path, "add", "-A")
+    _git(tmp_path, "commit", "-qm", "code")
+
+    def head():
+        return subprocess.run(["git", "rev-parse", "HEAD"], cwd=tmp_path, capture_output=True, text=True).stdout.strip()
+
+    first = head()
+    (tmp_path / "reports" / "report.md").write_text("a report\n")
+    _git(tmp_path, "add", "-A")
+    _git(tmp_path, "commit", "-qm", "a report")
+    reports_only = head()
+    (tmp_path / "code.py").write_text("x = 2\n")
+    _git(tmp_path, "commit", "-qam", "code change")
+    changed = head()
+    assert same_code(first, first, tmp_path) is True
+    assert same_code(first, reports_only, tmp_path) is True
+    assert same_code(first, changed, tmp_path) is False
+    assert same_code(None, first, tmp_path) is None and same_code("0" * 40, first, tmp_path) is None

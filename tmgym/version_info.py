@@ -49,6 +49,23 @@ def code_version(root: Path = PROJECT_ROOT) -> dict[str, Any]:
     return out
 
 
+def same_code(commit_a: str | None, commit_b: str | None, root: Path = PROJECT_ROOT) -> bool | None:
+    """Whether two commits hold the same code: no difference outside ``reports/`` (True), some (False), or unknown
+    (None: a commit missing, or no git). A report regenerated in a later commit that only added reports is made
+    from the same code as its dataset."""
+    if not commit_a or not commit_b:
+        return None
+    if commit_a == commit_b:
+        return True
+    reports = REPORTS_DIR.relative_to(PROJECT_ROOT).as_posix()
+    try:
+        diff = subprocess.run(["git", "diff", "--quiet", commit_a, commit_b, "--", ".", f":(exclude){reports}"],
+                              cwd=root, capture_output=True, timeout=_GIT_TIMEOUT_S)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return {0: True, 1: False}.get(diff.returncode)
+
+
 def version_line(version: dict[str, Any] | None = None) -> str:
     """One Markdown line for a report's header, e.g. ``Code: tmgym 0.1.0, commit 24e8ce7 (clean).``"""
     v = code_version() if version is None else version

@@ -30,7 +30,7 @@ from mpl_toolkits.mplot3d.art3d import Poly3DCollection  # noqa: E402
 from scipy.spatial import cKDTree  # noqa: E402
 
 from tmgym.bodies.base import Body, direction_of  # noqa: E402
-from tmgym.version_info import code_version, version_line  # noqa: E402
+from tmgym.version_info import code_version, same_code, version_line  # noqa: E402
 
 from . import storage  # noqa: E402
 from .spec import CampaignSpec, load_spec  # noqa: E402
@@ -294,6 +294,18 @@ def _shown(path: Path) -> str:
         return str(path)
 
 
+
+def _provenance_note(made: dict, now: dict) -> str:
+    """What the campaign README says when the dataset's commit is not the report's: a warning where the code
+    differs (or cannot be compared), a plain statement where only reports/ changed in between."""
+    a, b = made.get("git_commit"), now.get("git_commit")
+    if a == b:
+        return ""
+    if same_code(a, b):
+        return " The dataset's commit differs from the report's only under reports/: the same code."
+    return (" **The dataset was computed from another commit**: rerun with a fresh output_dir to recompute it with "
+            "this code.")
+
 def write_report(spec: "CampaignSpec | str | Path", n_table: int = 10) -> Path:
     """Read the dataset of ``spec`` and write the report (see the module docstring); returns the folder."""
     spec = load_spec(spec)
@@ -338,8 +350,7 @@ def write_report(spec: "CampaignSpec | str | Path", n_table: int = 10) -> Path:
              f"trajectories" + (f"; {len(failures)} chunks failed in the last run" if failures else ""),
              f"- report made from: {version_line(now)}",
              f"- dataset computed by: {version_line(made)} Spec hash {spec.result_hash[:12]}."
-             + (" **The dataset was computed from another commit**: rerun with a fresh output_dir to recompute it "
-                "with this code." if made.get("git_commit") != now["git_commit"] else ""),
+             + _provenance_note(made, now),
              "", "## Per policy (means over sites)", "", *_summary_table(stats, gains), "",
              "Gain: the analytic optimum's mean cost minus the policy's, paired release by release (common random "
              "numbers); positive is better than analytic.", "",
